@@ -1,0 +1,73 @@
+"""Density by summation and the equations of state.
+
+Density with self (report sec. 3.1; Müller 2003 eq. 3), plus the walls' share::
+
+    rho_i = m * sum_{j in N(i), j = i included} W(x_i - x_j, h)  +  rho0 * sum_c Phi(d_ci)
+
+``Phi(d)`` is the kernel integral over the half-space behind a wall at distance ``d``
+(``kernels.wall_tables``): the wall's volume seen by the particle, from the same closest-point
+distance that resolves contacts (see ``walls.py``). Without it a particle at a wall is short
+of neighbours, the deficit the report patched by including self-density.
+
+EOS:
+- linear (report sec. 3.1, Kelager 2006 eq. 4.11): ``p = k (rho - rho0)``
+- Tait (Monaghan 1994; Becker & Teschner 2007): ``p = B ((rho/rho0)^gamma - 1)``,
+  ``B = rho0 c0^2 / gamma``; negative pressures clamped to 0 at free surfaces by default.
+"""
+from __future__ import annotations
+
+from numba import njit, prange
+
+from .kernels import cubic, poly6, table_lookup, wendland
+
+DENS_POLY6 = 0
+DENS_CUBIC = 1
+DENS_WENDLAND = 2
+DENSITY_KERNEL = {"poly6": DENS_POLY6, "cubic": DENS_CUBIC, "wendland": DENS_WENDLAND}
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def density_w(kind, r2, h):
+    if kind == DENS_POLY6:
+        return poly6(r2, h)
+    r = r2**0.5
+    if kind == DENS_WENDLAND:
+        return wendland(r, h)
+    return cubic(r, h)
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, rho):
+    """rho_i = m sum_j W_ij (self included) + rho0 sum_c Phi(d_ci); writes ``rho``."""
+    n = x.shape[0]
+    n_walls = wall_d.shape[0]
+    for i in prange(n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        s = 0.0
+        for k in range(cnt[i]):
+            j = nbr[i, k]
+            rx = xi - x[j, 0]
+            ry = yi - x[j, 1]
+            rz = zi - x[j, 2]
+            s += density_w(kind, rx * rx + ry * ry + rz * rz, h)
+        b = 0.0
+        for c in range(n_walls):
+            b += table_lookup(phi, wall_d[c, i], h)
+        rho[i] = m * s + rho0 * b
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def linear_eos(rho, rho0, k, p):
+    for i in prange(rho.shape[0]):
+        p[i] = k * (rho[i] - rho0)
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def tait_eos(rho, rho0, b, gamma, clamp, p):
+    for i in prange(rho.shape[0]):
+        pi = b * ((rho[i] / rho0) ** gamma - 1.0)
+        if clamp and pi < 0.0:
+            pi = 0.0
+        p[i] = pi

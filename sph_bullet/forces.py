@@ -1,0 +1,253 @@
+"""Internal and external forces, as accelerations ``a_i`` written in place.
+
+Seed (Kelager 2006 sec. 4.3-4.5; report sec. 3.2, 3.8), force densities divided by ``rho_i``::
+
+    f_p   = - sum_{j != i} (p_i + p_j)/2 * m/rho_j * grad W_spiky(x_ij)
+    f_mu  =   mu sum_{j != i} (v_j - v_i) * m/rho_j * lap W_visc(x_ij)
+    f_g   =   rho_i g
+    f_s   = - sigma lap(c_i) n_i/|n_i|   only where |n_i| > l,
+            n_i = sum_j m/rho_j grad W_poly6,  lap(c_i) = sum_j m/rho_j lap W_poly6
+    XSPH    v_i += eps sum_j 2 m/(rho_i + rho_j) (v_j - v_i) W_poly6(x_ij)   (before integration)
+
+WCSPH (Monaghan 1992, 2005; Becker & Teschner 2007), symmetric so momentum is conserved::
+
+    a_p   = - sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij
+    artificial viscosity  Pi_ij = -alpha c0 (h/2) (v_ij.x_ij) / ((|x_ij|^2 + 0.01 (h/2)^2) rho_avg)
+            for v_ij.x_ij < 0;  a_i -= sum_j m Pi_ij grad W_ij
+    laminar (Morris 1997 in the form of Monaghan 2005)
+            a_i += 10 nu sum_j m/rho_avg (v_ij.x_ij)/(|x_ij|^2 + 0.01 h^2) grad W_ij
+
+Walls (pressure mirroring, p_b = p_i, rho_b = rho0; Akinci 2012, Bender et al. 2019): with
+``d`` the distance to a collider's surface and ``n`` its outward normal, the wall's volume
+gradient is ``grad Phi = Phi'(d) n`` and::
+
+    seed:  f_i += -p_i Phi'_spiky(d) n            wcsph:  a_i += -2 p_i/rho_i^2 rho0 Phi'(d) n
+
+``Phi' < 0`` so a positive pressure pushes away from the wall.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from .kernels import (accurate_dwdr, poly6, poly6_grad_factor, poly6_lap, spiky_dwdr,
+                      table_lookup, viscosity_lap)
+
+VISC_KELAGER = 0
+VISC_ARTIFICIAL = 1
+VISC_LAMINAR = 2
+VISC_MODEL = {"kelager": VISC_KELAGER, "artificial": VISC_ARTIFICIAL, "laminar": VISC_LAMINAR}
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _surface(nx, ny, nz, lap, sigma, thr):
+    """Kelager's surface-tension force density from the colour-field gradient and Laplacian."""
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if nn > thr:
+        s = -sigma * lap / nn
+        return s * nx, s * ny, s * nz
+    return 0.0, 0.0, 0.0
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def seed_forces(x, v, rho, p, nbr, cnt, m, h, mu, sigma, thr, eps, g, rho0,
+                wall_d, wall_n, dphi, a, dv):
+    """The report's forces (Kelager forms); accelerations into ``a``, XSPH correction into ``dv``."""
+    n = x.shape[0]
+    n_walls = wall_d.shape[0]
+    do_st = sigma > 0.0
+    do_xsph = eps > 0.0
+    for i in prange(n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        vxi = v[i, 0]
+        vyi = v[i, 1]
+        vzi = v[i, 2]
+        pi = p[i]
+        ri = rho[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        cl = 0.0
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for k in range(cnt[i]):
+            j = nbr[i, k]
+            rx = xi - x[j, 0]
+            ry = yi - x[j, 1]
+            rz = zi - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            vj = m / rho[j]
+            if do_st:
+                gf = vj * poly6_grad_factor(r2, h)
+                cx += gf * rx
+                cy += gf * ry
+                cz += gf * rz
+                cl += vj * poly6_lap(r2, h)
+            if j == i:
+                continue
+            r = math.sqrt(r2)
+            if r > 0.0:
+                c = -0.5 * (pi + p[j]) * vj * spiky_dwdr(r, h) / r
+                fx += c * rx
+                fy += c * ry
+                fz += c * rz
+            lv = mu * vj * viscosity_lap(r, h)
+            fx += lv * (v[j, 0] - vxi)
+            fy += lv * (v[j, 1] - vyi)
+            fz += lv * (v[j, 2] - vzi)
+            if do_xsph:
+                wx = 2.0 * m / (ri + rho[j]) * poly6(r2, h)
+                sx += wx * (v[j, 0] - vxi)
+                sy += wx * (v[j, 1] - vyi)
+                sz += wx * (v[j, 2] - vzi)
+        for c in range(n_walls):
+            d = wall_d[c, i]
+            if d < h:
+                s = -pi * table_lookup(dphi, d, h)
+                fx += s * wall_n[c, i, 0]
+                fy += s * wall_n[c, i, 1]
+                fz += s * wall_n[c, i, 2]
+        if do_st:
+            tx, ty, tz = _surface(cx, cy, cz, cl, sigma, thr)
+            fx += tx
+            fy += ty
+            fz += tz
+        a[i, 0] = fx / ri + g[0]
+        a[i, 1] = fy / ri + g[1]
+        a[i, 2] = fz / ri + g[2]
+        dv[i, 0] = eps * sx
+        dv[i, 1] = eps * sy
+        dv[i, 2] = eps * sz
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma, thr, g, rho0,
+                 wall_d, wall_n, dphi, a):
+    """Symmetric pressure and viscosity accelerations (and optional surface tension) into ``a``."""
+    n = x.shape[0]
+    n_walls = wall_d.shape[0]
+    hs = 0.5 * h
+    eta2 = 0.01 * hs * hs
+    do_st = sigma > 0.0
+    for i in prange(n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        vxi = v[i, 0]
+        vyi = v[i, 1]
+        vzi = v[i, 2]
+        ri = rho[i]
+        pr = p[i] / (ri * ri)
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        cl = 0.0
+        for k in range(cnt[i]):
+            j = nbr[i, k]
+            rx = xi - x[j, 0]
+            ry = yi - x[j, 1]
+            rz = zi - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            if do_st:
+                vj = m / rho[j]
+                gf = vj * poly6_grad_factor(r2, h)
+                cx += gf * rx
+                cy += gf * ry
+                cz += gf * rz
+                cl += vj * poly6_lap(r2, h)
+            if j == i:
+                continue
+            r = math.sqrt(r2)
+            if r <= 0.0:
+                continue
+            gw = accurate_dwdr(kind, r, h) / r  # grad W = gw * r_vec
+            rj = rho[j]
+            c = -m * (pr + p[j] / (rj * rj))
+            dvx = vxi - v[j, 0]
+            dvy = vyi - v[j, 1]
+            dvz = vzi - v[j, 2]
+            vr = dvx * rx + dvy * ry + dvz * rz
+            if visc == VISC_ARTIFICIAL:
+                if vr < 0.0:
+                    mu_ij = hs * vr / (r2 + eta2)
+                    c += m * alpha * c0 * mu_ij * 2.0 / (ri + rj)
+            elif visc == VISC_LAMINAR:
+                c += 10.0 * nu * m * 2.0 / (ri + rj) * vr / (r2 + eta2)
+            ax += c * gw * rx
+            ay += c * gw * ry
+            az += c * gw * rz
+            if visc == VISC_KELAGER:
+                lv = nu * rho0 * m / (ri * rj) * viscosity_lap(r, h)
+                ax -= lv * dvx
+                ay -= lv * dvy
+                az -= lv * dvz
+        for c in range(n_walls):
+            d = wall_d[c, i]
+            if d < h:
+                s = -2.0 * pr * rho0 * table_lookup(dphi, d, h)
+                ax += s * wall_n[c, i, 0]
+                ay += s * wall_n[c, i, 1]
+                az += s * wall_n[c, i, 2]
+        if do_st:
+            tx, ty, tz = _surface(cx, cy, cz, cl, sigma, thr)
+            ax += tx / ri
+            ay += ty / ri
+            az += tz / ri
+        a[i, 0] = ax + g[0]
+        a[i, 1] = ay + g[1]
+        a[i, 2] = az + g[2]
+
+
+@njit(cache=True, fastmath=True)
+def wall_pressure_force(x, p, rho, m, h, rho0, seed, wall_d, wall_n, dphi, c, com, out):
+    """Force and torque about ``com`` that collider ``c`` receives from the fluid's pressure.
+
+    The reaction of the wall terms above: ``F = -sum_i m a_i^wall``, applied at the contact
+    point ``x_i - d n``. Writes ``out[0:3]`` (force, N) and ``out[3:6]`` (torque, N m).
+    """
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for i in range(x.shape[0]):
+        d = wall_d[c, i]
+        if d >= h:
+            continue
+        ri = rho[i]
+        if seed:
+            s = -p[i] * table_lookup(dphi, d, h) / ri
+        else:
+            s = -2.0 * p[i] / (ri * ri) * rho0 * table_lookup(dphi, d, h)
+        nx = wall_n[c, i, 0]
+        ny = wall_n[c, i, 1]
+        nz = wall_n[c, i, 2]
+        gx = -m * s * nx
+        gy = -m * s * ny
+        gz = -m * s * nz
+        px = x[i, 0] - d * nx - com[0]
+        py = x[i, 1] - d * ny - com[1]
+        pz = x[i, 2] - d * nz - com[2]
+        fx += gx
+        fy += gy
+        fz += gz
+        tx += py * gz - pz * gy
+        ty += pz * gx - px * gz
+        tz += px * gy - py * gx
+    out[0] = fx
+    out[1] = fy
+    out[2] = fz
+    out[3] = tx
+    out[4] = ty
+    out[5] = tz

@@ -1,0 +1,75 @@
+"""Time integration and the time-step bounds.
+
+Symplectic (semi-implicit) Euler, report sec. 3.7::
+
+    v_{t+1} = v_t + dt a_t          x_{t+1} = x_t + dt v_{t+1}
+
+Leapfrog in kick-drift-kick form (velocity Verlet, Kelager 2006 sec. 4.1 / report sec. 3.7)::
+
+    x_{t+1} = x_t + dt v_t + dt^2/2 a_t        v_{t+1} = v_t + dt/2 (a_t + a_{t+1})
+
+``a_{t+1}`` is only known in the next step, so the step stores ``a_t`` and first completes the
+previous velocity with ``dt_prev/2 (a_t - a_{t-1})`` (exact for constant ``a``: free fall is
+reproduced to round-off).
+
+Time-step bounds (Monaghan 1992; Becker & Teschner 2007), ``h`` the support radius::
+
+    dt <= cfl h / (c + v_max)        acoustic CFL (c: speed of sound of the EOS)
+    dt <= 0.25 sqrt(h / a_max)       force bound
+    dt <= 0.125 h^2 / nu             viscous bound (nu = mu / rho0)
+    dt <= 0.5 r / v_max              displacement bound: no particle moves more than half its
+                                     radius, so none can cross a wall in one step (issue 3)
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def euler_step(x, v, a, dv, dt):
+    for i in prange(x.shape[0]):
+        for d in range(3):
+            vi = v[i, d] + dv[i, d] + dt * a[i, d]
+            v[i, d] = vi
+            x[i, d] += dt * vi
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def leapfrog_step(x, v, a, a_prev, dv, dt, dt_prev):
+    for i in prange(x.shape[0]):
+        for d in range(3):
+            vi = v[i, d] + 0.5 * dt_prev * (a[i, d] - a_prev[i, d]) + dv[i, d]
+            x[i, d] += dt * vi + 0.5 * dt * dt * a[i, d]
+            v[i, d] = vi + dt * a[i, d]
+            a_prev[i, d] = a[i, d]
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def max_norms(v, a):
+    """(max |v|, max |a|) over the particles."""
+    n = v.shape[0]
+    vm = np.zeros(n)
+    am = np.zeros(n)
+    for i in prange(n):
+        vm[i] = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
+        am[i] = a[i, 0] ** 2 + a[i, 1] ** 2 + a[i, 2] ** 2
+    if n == 0:
+        return 0.0, 0.0
+    return math.sqrt(vm.max()), math.sqrt(am.max())
+
+
+def stable_dt(h: float, radius: float, sound: float, nu: float, v_max: float, a_max: float,
+              cfl: float) -> float:
+    """The largest step every bound above allows (``cfl`` 0 means 0.4 for the acoustic bound)."""
+    c = cfl or 0.4
+    dt = c * h / (sound + v_max) if sound + v_max > 0 else math.inf
+    if a_max > 0:
+        dt = min(dt, 0.25 * math.sqrt(h / a_max))
+    if nu > 0:
+        dt = min(dt, 0.125 * h * h / nu)
+    if v_max > 0:
+        dt = min(dt, 0.5 * radius / v_max)
+    return dt

@@ -1,0 +1,198 @@
+"""Smoothing kernels, all with compact support radius ``h`` (they vanish for ``r >= h``).
+
+Müller, Charypar & Gross 2003, "Particle-based fluid simulation for interactive applications"
+(the kernels of the source report, Bergman & Forsberg 2021, sec. 3.5, after Kelager 2006):
+
+- poly6        ``W = 315/(64 pi h^9) (h^2 - r^2)^3``
+- poly6 grad   ``grad W = -945/(32 pi h^9) (h^2 - r^2)^2 r_vec``
+- poly6 lap    ``lap W = -945/(32 pi h^9) (h^2 - r^2)(3 h^2 - 7 r^2)``
+- spiky        ``W = 15/(pi h^6) (h - r)^3``,  ``grad W = -45/(pi h^6) (h - r)^2 r_hat``
+- viscosity    ``W = 15/(2 pi h^3) (-r^3/(2h^3) + r^2/h^2 + h/(2r) - 1)``,
+  ``lap W = 45/(pi h^6) (h - r)``
+
+Accurate presets (Monaghan 1992; Wendland 1995; Dehnen & Aly 2012), written with ``q = r/h``:
+
+- cubic spline ``W = 8/(pi h^3) * {6q^3 - 6q^2 + 1 (q<=1/2); 2(1-q)^3 (q<=1)}``
+- Wendland C2  ``W = 21/(2 pi h^3) (1-q)^4 (1+4q)``
+
+Scalar functions return the value; gradients return ``dW/dr`` (multiply by ``r_vec / r``).
+Every function is a pure ``@njit`` function of ``r`` (or ``r^2``) and ``h``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+PI = math.pi
+
+KERNEL_CUBIC = 0
+KERNEL_WENDLAND = 1
+KERNEL_NAMES = {"cubic": KERNEL_CUBIC, "wendland": KERNEL_WENDLAND}
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def poly6(r2, h):
+    h2 = h * h
+    if r2 >= h2:
+        return 0.0
+    d = h2 - r2
+    return 315.0 / (64.0 * PI * h**9) * d * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def poly6_grad_factor(r2, h):
+    """``grad W = factor * r_vec`` (finite at r = 0, where it is multiplied by zero)."""
+    h2 = h * h
+    if r2 >= h2:
+        return 0.0
+    d = h2 - r2
+    return -945.0 / (32.0 * PI * h**9) * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def poly6_lap(r2, h):
+    h2 = h * h
+    if r2 >= h2:
+        return 0.0
+    return -945.0 / (32.0 * PI * h**9) * (h2 - r2) * (3.0 * h2 - 7.0 * r2)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def spiky(r, h):
+    if r >= h:
+        return 0.0
+    d = h - r
+    return 15.0 / (PI * h**6) * d * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def spiky_dwdr(r, h):
+    if r >= h:
+        return 0.0
+    d = h - r
+    return -45.0 / (PI * h**6) * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def viscosity(r, h):
+    if r >= h or r <= 0.0:
+        return 0.0
+    return 15.0 / (2.0 * PI * h**3) * (-(r**3) / (2.0 * h**3) + r * r / (h * h) + h / (2.0 * r) - 1.0)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def viscosity_lap(r, h):
+    if r >= h:
+        return 0.0
+    return 45.0 / (PI * h**6) * (h - r)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def cubic(r, h):
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    s = 8.0 / (PI * h**3)
+    if q <= 0.5:
+        return s * (6.0 * q * q * q - 6.0 * q * q + 1.0)
+    d = 1.0 - q
+    return s * 2.0 * d * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def cubic_dwdr(r, h):
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    s = 48.0 / (PI * h**4)
+    if q <= 0.5:
+        return s * q * (3.0 * q - 2.0)
+    d = 1.0 - q
+    return -s * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def wendland(r, h):
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    d = 1.0 - q
+    return 21.0 / (2.0 * PI * h**3) * d * d * d * d * (1.0 + 4.0 * q)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def wendland_dwdr(r, h):
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    d = 1.0 - q
+    return -210.0 / (PI * h**4) * q * d * d * d
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def accurate_w(kind, r, h):
+    if kind == KERNEL_WENDLAND:
+        return wendland(r, h)
+    return cubic(r, h)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def accurate_dwdr(kind, r, h):
+    if kind == KERNEL_WENDLAND:
+        return wendland_dwdr(r, h)
+    return cubic_dwdr(r, h)
+
+
+# --- wall integrals -----------------------------------------------------------------------
+# For a flat wall at distance d from a particle, the wall's share of the kernel integral is
+#   Phi(d) = integral over the half-space {z > d} of W(|y|) dy
+#          = 2 pi * int_d^h W(r) r (r - d) dr,
+# (Koschier & Bender 2017 density maps reduce to this 1-D function for a planar wall).
+# dPhi/dd = -2 pi * int_d^h W(r) r dr.  Tabulated once per kernel on WALL_TABLE_N points.
+
+WALL_TABLE_N = 513
+
+
+def _radial_table(w_of_r, h: float):
+    d = np.linspace(0.0, h, WALL_TABLE_N)
+    phi = np.empty_like(d)
+    dphi = np.empty_like(d)
+    for k, dk in enumerate(d):
+        r = np.linspace(dk, h, 2001)
+        w = np.array([w_of_r(ri) for ri in r])
+        phi[k] = 2.0 * PI * np.trapezoid(w * r * (r - dk), r)
+        dphi[k] = -2.0 * PI * np.trapezoid(w * r, r)
+    return phi, dphi
+
+
+def wall_tables(h: float, density_kernel: str):
+    """Tables ``(phi, dphi)`` over ``d in [0, h]`` for ``density_kernel`` in
+    {"poly6", "cubic", "wendland"}, and ``dphi`` of the pressure kernel ("spiky" for poly6)."""
+    if density_kernel == "poly6":
+        phi, _ = _radial_table(lambda r: poly6(r * r, h), h)
+        _, dphi = _radial_table(lambda r: spiky(r, h), h)
+    elif density_kernel == "cubic":
+        phi, dphi = _radial_table(lambda r: cubic(r, h), h)
+    elif density_kernel == "wendland":
+        phi, dphi = _radial_table(lambda r: wendland(r, h), h)
+    else:
+        raise ValueError(f"unknown kernel {density_kernel!r}")
+    return np.ascontiguousarray(phi), np.ascontiguousarray(dphi)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def table_lookup(table, d, h):
+    """Linear interpolation of a table over [0, h]; 0 beyond h, table[0] for d <= 0."""
+    if d >= h:
+        return 0.0
+    n = table.shape[0] - 1
+    if d <= 0.0:
+        return table[0]
+    t = d / h * n
+    k = int(t)
+    if k >= n:
+        return table[n]
+    f = t - k
+    return table[k] * (1.0 - f) + table[k + 1] * f

@@ -1,0 +1,191 @@
+"""Constant fluid parameters (``FluidParams``) and the three presets.
+
+``FluidParams`` is frozen and validated: it derives its own values (smoothing length, particle
+radius, speed of sound, stiffness) and rejects unknown keys with the closest valid name.
+
+Presets
+-------
+``seed``   the method of the source report (Bergman & Forsberg 2021, table 1; after Kelager 2006):
+           poly6 density with self, linear EOS ``p = k (rho - rho0)``, spiky pressure gradient,
+           viscosity Laplacian, colour-field surface tension with threshold ``l``, XSPH 0.5,
+           Leapfrog, fixed step 0.02 s (sub-stepped to the stability bound when needed).
+``wcsph``  weakly compressible SPH with the Tait EOS ``p = B((rho/rho0)^gamma - 1)``,
+           ``B = rho0 c0^2 / gamma`` (Becker & Teschner 2007; Monaghan 1994), cubic-spline or
+           Wendland kernel, artificial (Monaghan 1992) or laminar (Morris 1997) viscosity,
+           CFL-adaptive step.
+``dfsph``  divergence-free SPH (Bender & Koschier 2015): implicit density and divergence solves.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+
+PRESETS = ("seed", "wcsph", "dfsph")
+INTEGRATORS = ("euler", "leapfrog")
+KERNELS = ("poly6", "cubic", "wendland")
+VISCOSITY_MODELS = ("kelager", "artificial", "laminar")
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; the message names the key (and the file when known)."""
+
+
+def suggest(key: str, valid) -> str:
+    m = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6)
+    return f" (did you mean '{m[0]}'?)" if m else ""
+
+
+_PRESET_DEFAULTS = {
+    "seed": dict(
+        kernel="poly6", rest_density=997.0, gas_constant=30.0, viscosity=0.8e-3,
+        viscosity_model="kelager", surface_tension=0.0728, surface_threshold=7.0, xsph=0.5,
+        integrator="leapfrog", dt=0.02, cfl=0.0,
+    ),
+    "wcsph": dict(
+        kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
+        alpha=0.02, surface_tension=0.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
+    ),
+    "dfsph": dict(
+        kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
+        alpha=0.02, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class FluidParams:
+    """Constant parameters of the fluid. SI units throughout.
+
+    spacing            initial particle spacing s, m (particle radius = s/2)
+    smoothing_length   kernel support radius h, m (0: derived, 2 s, or 3 s for Wendland)
+    rest_density       rho0, kg/m^3
+    gas_constant       k of the linear EOS (seed), Pa m^3/kg
+    sound_speed        c0 of the Tait EOS, m/s (0: 10 x sqrt(2 g H) for fluid height H)
+    gamma              Tait exponent
+    viscosity          dynamic viscosity mu, Pa s (kelager and laminar models)
+    alpha              artificial viscosity coefficient (Monaghan)
+    surface_tension    sigma, N/m (0 switches it off at no cost)
+    surface_threshold  colour-field gradient threshold l, 1/m
+    xsph               XSPH epsilon (0 switches it off at no cost)
+    dt                 fixed step, s (0 = adaptive); sub-stepped when above the stable bound
+    cfl                CFL number of the adaptive step, ``dt = cfl h / (c + v_max)``
+    dt_max             largest adaptive step, s (0: no cap; dfsph 0.005)
+    max_neighbors      neighbour-list capacity per particle (0: twice the rest count, plus 8);
+                       overflow is an error that says so, never silent
+    density_tolerance  DFSPH mean density error tolerance (relative)
+    divergence_tolerance DFSPH divergence tolerance (relative, per second)
+    max_iterations     DFSPH iteration cap per solve
+    """
+
+    preset: str = "wcsph"
+    spacing: float = 0.02
+    smoothing_length: float = 0.0
+    kernel: str = "cubic"
+    rest_density: float = 1000.0
+    gas_constant: float = 30.0
+    sound_speed: float = 0.0
+    gamma: float = 7.0
+    viscosity: float = 1.0e-3
+    viscosity_model: str = "artificial"
+    alpha: float = 0.02
+    surface_tension: float = 0.0
+    surface_threshold: float = 7.0
+    xsph: float = 0.0
+    integrator: str = "leapfrog"
+    dt: float = 0.0
+    cfl: float = 0.2
+    dt_max: float = 0.0
+    max_neighbors: int = 0
+    density_tolerance: float = 0.001
+    divergence_tolerance: float = 0.01
+    max_iterations: int = 100
+    clamp_negative_pressure: bool = True
+    height: float = 1.0
+    gravity: float = 9.81
+    # derived (not settable)
+    h: float = field(default=0.0, init=False)
+    radius: float = field(default=0.0, init=False)
+    c0: float = field(default=0.0, init=False)
+    stiffness: float = field(default=0.0, init=False)
+    capacity: int = field(default=0, init=False)
+
+    def __post_init__(self):
+        def bad(key, msg):
+            raise ConfigError(f"fluid.{key}: {msg}")
+
+        if self.preset not in PRESETS:
+            bad("preset", f"unknown preset {self.preset!r}{suggest(str(self.preset), PRESETS)}; "
+                f"choose one of {', '.join(PRESETS)}")
+        for key in ("spacing", "rest_density"):
+            v = getattr(self, key)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                bad(key, f"must be a positive number, got {v!r}")
+        for key in ("smoothing_length", "gas_constant", "sound_speed", "viscosity", "alpha",
+                    "surface_tension", "surface_threshold", "dt", "cfl", "dt_max", "height"):
+            v = getattr(self, key)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                    and v >= 0):
+                bad(key, f"must be a non-negative number, got {v!r}")
+        if not 0.0 <= self.xsph <= 1.0:
+            bad("xsph", f"epsilon must lie in [0, 1], got {self.xsph!r}")
+        if self.kernel not in KERNELS:
+            bad("kernel", f"unknown kernel {self.kernel!r}{suggest(str(self.kernel), KERNELS)}")
+        if self.preset == "seed" and self.kernel != "poly6":
+            bad("kernel", "the seed preset uses the report's poly6/spiky/viscosity kernels")
+        if self.preset != "seed" and self.kernel == "poly6":
+            bad("kernel", f"preset {self.preset} needs 'cubic' or 'wendland'")
+        if self.integrator not in INTEGRATORS:
+            bad("integrator", f"unknown integrator {self.integrator!r}"
+                f"{suggest(str(self.integrator), INTEGRATORS)}; choose euler or leapfrog")
+        if self.viscosity_model not in VISCOSITY_MODELS:
+            bad("viscosity_model", f"unknown model {self.viscosity_model!r}"
+                f"{suggest(str(self.viscosity_model), VISCOSITY_MODELS)}")
+        if self.dt == 0.0 and self.cfl == 0.0:
+            bad("cfl", "set either a fixed dt or a positive cfl")
+        if self.cfl > 1.0:
+            bad("cfl", f"must be at most 1, got {self.cfl}")
+        if self.gamma < 1.0:
+            bad("gamma", f"must be at least 1, got {self.gamma}")
+        if not (isinstance(self.max_neighbors, int) and (self.max_neighbors == 0
+                                                          or 8 <= self.max_neighbors <= 1024)):
+            bad("max_neighbors", f"must be 0 (derived) or an integer in [8, 1024], "
+                f"got {self.max_neighbors!r}")
+        if not 0.0 < self.density_tolerance < 0.1:
+            bad("density_tolerance", f"must lie in (0, 0.1), got {self.density_tolerance}")
+        h = self.smoothing_length or (3.0 if self.kernel == "wendland" else 2.0) * self.spacing
+        if h < self.spacing:
+            bad("smoothing_length", f"{h} is smaller than the spacing {self.spacing}")
+        v_fall = math.sqrt(2.0 * self.gravity * max(self.height, self.spacing))
+        c0 = self.sound_speed or 10.0 * v_fall
+        stiffness = (self.gas_constant if self.preset == "seed"
+                     else self.rest_density * c0 * c0 / self.gamma)
+        capacity = self.max_neighbors or int(2.0 * 4.0 / 3.0 * math.pi * (h / self.spacing) ** 3) + 8
+        object.__setattr__(self, "capacity", capacity)
+        object.__setattr__(self, "h", float(h))
+        object.__setattr__(self, "radius", 0.5 * self.spacing)
+        object.__setattr__(self, "c0", float(c0))
+        object.__setattr__(self, "stiffness", float(stiffness))
+
+    @property
+    def sound(self) -> float:
+        """Speed of sound of the EOS in use, m/s (seed: sqrt(k))."""
+        return math.sqrt(self.gas_constant) if self.preset == "seed" else self.c0
+
+    @classmethod
+    def settable(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls) if f.init)
+
+    @classmethod
+    def from_preset(cls, preset: str = "wcsph", **overrides) -> "FluidParams":
+        """Preset defaults, then ``overrides`` (unknown keys are an error naming the closest key)."""
+        if preset not in PRESETS:
+            raise ConfigError(f"fluid.preset: unknown preset {preset!r}{suggest(str(preset), PRESETS)}")
+        valid = cls.settable()
+        for key in overrides:
+            if key not in valid or key == "preset":
+                raise ConfigError(f"fluid.{key}: unknown key{suggest(key, valid)}")
+        values = dict(_PRESET_DEFAULTS[preset])
+        values.update(overrides)
+        return cls(preset=preset, **values)

@@ -1,0 +1,194 @@
+"""The fluid core: one step of SPH over the state arrays (no PyBullet, no Rerun here).
+
+``FluidSolver.step(dt)`` reads as the recipe of the report (sec. 3; Kelager 2006 alg. 1):
+
+1. neighbours: hash every particle, counting-sort, reorder the arrays into table order, build
+   the neighbour lists (``neighbors.py``);
+2. the pressure solver's ``advance`` (``SeedSolver``, ``WCSPHSolver``, ``DFSPHSolver``):
+   density (with self and walls), pressure, forces, XSPH, integration.
+
+Walls and contacts come from outside (the simulation asks the colliders first and hands the
+answers in as ``WallData``); the solver reorders them with the particles.
+
+A pressure solver is a class with ``advance(fluid, dt)`` and ``sound`` (speed of sound for the
+CFL bound); a new one slots in by adding it to ``SOLVERS``.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from .density import DENSITY_KERNEL, linear_eos, summation_density, tait_eos
+from .forces import VISC_MODEL, seed_forces, wcsph_forces
+from .integrate import euler_step, leapfrog_step, max_norms, stable_dt
+from .kernels import KERNEL_NAMES, wall_tables
+from .neighbors import HashGrid, gather, gather_rows
+from .params import FluidParams
+from .state import FluidState
+from .timers import PhaseTimer
+from .walls import WallData
+
+
+class SeedSolver:
+    """The report's method: poly6 density, linear EOS, Kelager forces, XSPH."""
+
+    def __init__(self, params: FluidParams):
+        self.sound = params.sound
+
+    def advance(self, f: "FluidSolver", dt: float):
+        P, s, t = f.params, f.state, f.timer
+        with t("density"):
+            summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
+                              P.rest_density, f.walls.d, f.phi, s.rho)
+        with t("pressure"):
+            linear_eos(s.rho, P.rest_density, P.gas_constant, s.p)
+        with t("forces"):
+            seed_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, P.viscosity,
+                        P.surface_tension, P.surface_threshold, P.xsph, f.g, P.rest_density,
+                        f.walls.d, f.walls.n, f.dphi, s.a, f.dv)
+        f.integrate(dt)
+
+
+class WCSPHSolver:
+    """Weakly compressible SPH with the Tait equation of state."""
+
+    def __init__(self, params: FluidParams):
+        self.sound = params.c0
+
+    def advance(self, f: "FluidSolver", dt: float):
+        P, s, t = f.params, f.state, f.timer
+        with t("density"):
+            summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
+                              P.rest_density, f.walls.d, f.phi, s.rho)
+        with t("pressure"):
+            tait_eos(s.rho, P.rest_density, P.stiffness, P.gamma, P.clamp_negative_pressure, s.p)
+        with t("forces"):
+            wcsph_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
+                         KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
+                         P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
+                         f.g, P.rest_density, f.walls.d, f.walls.n, f.dphi, s.a)
+        f.integrate(dt)
+
+
+def _dfsph():
+    from .dfsph import DFSPHSolver
+    return DFSPHSolver
+
+
+SOLVERS = {"seed": lambda: SeedSolver, "wcsph": lambda: WCSPHSolver, "dfsph": _dfsph}
+
+
+class FluidSolver:
+    """SPH over a ``FluidState`` with constant ``FluidParams``.
+
+    gravity  (3,) m/s^2
+    walls    ``WallData`` for the colliders (None: no walls, the fluid is free)
+    timer    per-phase ``PhaseTimer``, read after a run
+    """
+
+    def __init__(self, params: FluidParams, state: FluidState, gravity=(0.0, 0.0, -9.81),
+                 walls: WallData | None = None, timer: PhaseTimer | None = None):
+        self.params = params
+        self.state = state
+        self.g = np.asarray(gravity, dtype=np.float64).copy()
+        self.walls = walls if walls is not None else WallData(0, state.n)
+        self.timer = timer or PhaseTimer()
+        self.grid = HashGrid(state.n, params.h, params.capacity)
+        self.dens_kind = DENSITY_KERNEL[params.kernel]
+        self.phi, self.dphi = wall_tables(params.h, params.kernel)
+        self.pressure = SOLVERS[params.preset]()(params)
+        self.dv = np.zeros_like(state.x)
+        self.a_prev = state.a.copy()
+        self._s3 = np.empty_like(state.x)
+        self._s1 = np.empty(state.n)
+        self._si = np.empty(state.n, np.int64)
+        self.substep_warned = False
+        self.reorder_particles = True  # cell order every step (measured in benchmarks/core.py)
+        self.extra_arrays: list[np.ndarray] = []  # solver-owned per-particle arrays to reorder
+
+    # -- recipe ---------------------------------------------------------------------------
+    def step(self, dt: float):
+        """One step of size ``dt`` (the caller chose it with ``max_dt``)."""
+        self.neighbors()
+        self.pressure.advance(self, dt)
+        s = self.state
+        s.dt_prev = dt
+        s.t += dt
+        s.steps += 1
+
+    def neighbors(self):
+        s = self.state
+        with self.timer("neighbors"):
+            order = self.grid.sort(s.x)
+            if self.reorder_particles:
+                self.reorder(order)
+            self.grid.build(s.x, self.reorder_particles)
+
+    def reorder(self, order):
+        s = self.state
+        for name in ("x", "v", "a"):
+            arr = getattr(s, name)
+            gather_rows(arr, order, self._s3)
+            setattr(s, name, self._s3)
+            self._s3 = arr
+        for arr3 in [self.a_prev] + [a for a in self.extra_arrays if a.ndim == 2]:
+            gather_rows(arr3, order, self._s3)
+            arr3[:] = self._s3
+        for arr in [s.rho, s.p] + [a for a in self.extra_arrays if a.ndim == 1]:
+            gather(arr, order, self._s1)
+            arr[:] = self._s1
+        gather(s.ids, order, self._si)
+        s.ids, self._si = self._si, s.ids
+        if self.walls.count:
+            self.walls.reorder(order, self._s1, self._s3)
+
+    def integrate(self, dt: float):
+        s = self.state
+        with self.timer("integration"):
+            if self.params.integrator == "leapfrog":
+                if s.steps == 0:
+                    self.a_prev[:] = s.a
+                leapfrog_step(s.x, s.v, s.a, self.a_prev, self.dv, dt, s.dt_prev)
+            else:
+                euler_step(s.x, s.v, s.a, self.dv, dt)
+
+    # -- time step ------------------------------------------------------------------------
+    def max_dt(self) -> float:
+        """The stable step now (all bounds of ``integrate.stable_dt``)."""
+        P, s = self.params, self.state
+        v_max, a_max = max_norms(s.v, s.a)
+        dt = stable_dt(P.h, P.radius, self.pressure.sound, P.viscosity / P.rest_density,
+                       v_max, a_max if s.steps else float(np.linalg.norm(self.g)), P.cfl)
+        return min(dt, P.dt_max) if P.dt_max > 0 else dt
+
+    def plan(self, remaining: float = math.inf) -> tuple[float, int]:
+        """(dt, substeps) for the next step: the fixed dt split to the stable bound, or the
+        adaptive CFL step; never past ``remaining``."""
+        P = self.params
+        bound = self.max_dt()
+        if P.dt > 0:
+            target = min(P.dt, remaining)
+            n = max(1, math.ceil(target / bound * (1 - 1e-12)))
+            if n > 1 and not self.substep_warned:
+                self.substep_warned = True
+                warnings.warn(
+                    f"fluid.dt = {P.dt:g} s is above the stability bound {bound:.3g} s; "
+                    f"sub-stepping ({n} substeps per step now)", RuntimeWarning, stacklevel=3)
+            return target / n, n
+        return min(bound, remaining), 1
+
+    def advance(self, duration: float):
+        """Advance by ``duration`` seconds in stable steps (no walls updated: a free fluid)."""
+        end = self.state.t + duration
+        while self.state.t < end - 1e-12:
+            dt, n = self.plan(end - self.state.t)
+            for _ in range(n):
+                self.step(dt)
+
+    # -- diagnostics ----------------------------------------------------------------------
+    def density_error(self) -> tuple[float, float]:
+        """(mean, max) of max(rho/rho0 - 1, 0): compression only, as SPlisHSPlasH reports."""
+        e = np.maximum(self.state.rho / self.params.rest_density - 1.0, 0.0)
+        return (float(e.mean()), float(e.max())) if e.size else (0.0, 0.0)

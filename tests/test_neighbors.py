@@ -1,0 +1,94 @@
+"""The spatial hash finds exactly the brute-force neighbours."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sph_bullet.neighbors import (HashGrid, brute_force_neighbors, build_neighbor_list,
+                                  cell_hash, compute_keys, counting_sort, next_prime)
+
+
+def _sets(nbr, cnt):
+    return [set(nbr[i, : cnt[i]].tolist()) for i in range(cnt.shape[0])]
+
+
+def _brute(x, h, cap=512):
+    nbr = np.empty((x.shape[0], cap), np.int32)
+    cnt = np.zeros(x.shape[0], np.int32)
+    brute_force_neighbors(x, h, nbr, cnt)
+    return _sets(nbr, cnt)
+
+
+def _hashed(x, h, n_h=None, reorder=False, cap=512):
+    """Hash-grid neighbours in the original indexing (optionally via a reordered copy)."""
+    n = x.shape[0]
+    n_h = n_h or next_prime(2 * n)
+    keys = np.empty(n, np.int64)
+    start = np.zeros(n_h + 1, np.int64)
+    order = np.empty(n, np.int64)
+    compute_keys(x, 1.0 / h, n_h, keys)
+    counting_sort(keys, start, order)
+    nbr = np.empty((n, cap), np.int32)
+    cnt = np.zeros(n, np.int32)
+    over = np.zeros(1, np.int64)
+    if reorder:
+        xs = np.ascontiguousarray(x[order])
+        build_neighbor_list(xs, h, n_h, start, np.arange(n), nbr, cnt, over)
+        sets_sorted = _sets(nbr, cnt)
+        out = [None] * n
+        for k in range(n):
+            out[order[k]] = {int(order[j]) for j in sets_sorted[k]}
+        return out
+    build_neighbor_list(x, h, n_h, start, order, nbr, cnt, over)
+    assert over[0] == 0
+    return _sets(nbr, cnt)
+
+
+def test_next_prime():
+    assert [next_prime(n) for n in (0, 1, 2, 10, 13, 100)] == [2, 2, 3, 11, 17, 101]
+
+
+def test_hash_is_the_reports_formula():
+    n_h = 10007
+    for c in [(0, 0, 0), (1, 2, 3), (-5, 7, -11), (1000, -1000, 3)]:
+        expect = ((c[0] * 73856093) ^ (c[1] * 19349663) ^ (c[2] * 83492791)) % n_h
+        assert cell_hash(*c, n_h) == expect
+
+
+@pytest.mark.parametrize("reorder", [False, True])
+def test_random_cloud_with_negative_coordinates(reorder):
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-0.5, 0.3, size=(1500, 3))
+    assert _hashed(x, 0.07, reorder=reorder) == _brute(x, 0.07)
+
+
+def test_hash_collisions_tiny_table():
+    # a table of 7 buckets forces many cells to share a bucket
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, size=(600, 3))
+    assert _hashed(x, 0.2, n_h=7) == _brute(x, 0.2)
+
+
+def test_particles_on_cell_borders():
+    h = 0.1
+    g = np.arange(-3, 4) * h  # exactly on cell faces, and pairs exactly h apart (excluded)
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    x = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
+    x = np.concatenate([x, x[:50] + 0.5 * h, x[:50] + np.array([h * (1 - 1e-12), 0, 0])])
+    assert _hashed(x, h) == _brute(x, h)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 300), st.floats(0.01, 0.5), st.floats(-100, 100), st.integers(0, 2**31))
+def test_property_hashed_equals_brute_force(n, h, offset, seed):
+    rng = np.random.default_rng(seed)
+    x = offset + rng.uniform(-1, 1, size=(n, 3)) * 4 * h
+    assert _hashed(x, h) == _brute(x, h)
+
+
+def test_overflow_is_reported_not_silent():
+    x = np.random.default_rng(3).uniform(0, 0.01, size=(50, 3))
+    g = HashGrid(50, 0.1, capacity=16)
+    g.sort(x)
+    with pytest.raises(RuntimeError, match="max_neighbors"):
+        g.build(x, reordered=False)
