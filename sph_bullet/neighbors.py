@@ -7,9 +7,10 @@ Kelager 2006 (sec. 4.4) / Teschner et al. 2003, as in the report (sec. 3.6.3): a
 
 ``n_H`` the first prime larger than ``2 n``. Instead of the report's dictionary of lists, the
 table is two flat arrays built in O(n) by a counting sort: ``cell_start`` (n_H + 1 offsets) and
-``order`` (particle indices sorted by hash). The simulation then reorders the particle arrays
-into that order, so a bucket's particles are contiguous in memory (measured in
-``benchmarks/core.py``). A query visits the buckets of the 27 cells around a particle, each
+``order`` (particle indices sorted by hash). Separately, the simulation reorders the particle
+arrays into cell order every step (``spatial_keys``, another counting sort), so neighbours
+are close in memory (measured in ``benchmarks/core.py``; the hash order itself scatters
+neighbouring cells and was slower than no reordering at all). A query visits the buckets of the 27 cells around a particle, each
 bucket once even when two cells collide in the table, and keeps the particles within ``h``.
 
 The neighbour list has a fixed capacity per particle (``nbr`` of shape (N, K), ``cnt`` (N,));
@@ -99,11 +100,13 @@ def gather(src, order, dst):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
-    """Neighbours within h of every particle (self included), from the sorted hash table.
+    """Neighbours within h of every particle (self included), from the hash table.
 
-    Bucket ``b`` holds particles ``order[cell_start[b]:cell_start[b+1]]`` (the identity once the
-    arrays were reordered into table order). Works in chunks so each chunk owns a scratch
-    list of the 27 bucket ids, reused while consecutive particles share a cell.
+    Bucket ``b`` holds particles ``order[cell_start[b]:cell_start[b+1]]``. Works in chunks of
+    consecutive particles; while consecutive particles share a cell (the arrays are kept in
+    cell order, see ``spatial_keys``), the candidates of that cell's 27 buckets are gathered
+    once into contiguous scratch arrays, so the distance test per particle is a vectorisable
+    loop (pass 1: distances, pass 2: compaction into the list).
     """
     n = x.shape[0]
     cap = nbr.shape[1]
@@ -112,7 +115,14 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     n_chunks = (n + CHUNK - 1) // CHUNK
     for c in prange(n_chunks):
         buckets = np.empty(27, np.int64)
-        nb = 0
+        size = 512
+        cid = np.empty(size, np.int32)
+        cxs = np.empty(size)
+        cys = np.empty(size)
+        czs = np.empty(size)
+        r2s = np.empty(size)
+        sel = np.empty(size, np.int32)
+        nc = 0
         pcx = np.int64(-(2**62))
         pcy = np.int64(0)
         pcz = np.int64(0)
@@ -127,6 +137,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
             if cx != pcx or cy != pcy or cz != pcz:
                 pcx, pcy, pcz = cx, cy, cz
                 nb = 0
+                total = 0
                 for dz in range(-1, 2):
                     for dy in range(-1, 2):
                         for dx in range(-1, 2):
@@ -139,18 +150,125 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
                             if not dup:
                                 buckets[nb] = b
                                 nb += 1
+                                total += cell_start[b + 1] - cell_start[b]
+                if total > size:
+                    size = 2 * total
+                    cid = np.empty(size, np.int32)
+                    cxs = np.empty(size)
+                    cys = np.empty(size)
+                    czs = np.empty(size)
+                    r2s = np.empty(size)
+                    sel = np.empty(size, np.int32)
+                nc = 0
+                for q in range(nb):
+                    b = buckets[q]
+                    for p in range(cell_start[b], cell_start[b + 1]):
+                        j = order[p]
+                        cid[nc] = j
+                        cxs[nc] = x[j, 0]
+                        cys[nc] = x[j, 1]
+                        czs[nc] = x[j, 2]
+                        nc += 1
             k = 0
-            for q in range(nb):
-                b = buckets[q]
-                for q in range(cell_start[b], cell_start[b + 1]):
-                    j = order[q]
-                    rx = xi - x[j, 0]
-                    ry = yi - x[j, 1]
-                    rz = zi - x[j, 2]
-                    if rx * rx + ry * ry + rz * rz < h2:
-                        if k < cap:
-                            nbr[i, k] = j
-                        k += 1
+            for q in range(nc):  # distance test and branch-free compaction
+                rx = xi - cxs[q]
+                ry = yi - cys[q]
+                rz = zi - czs[q]
+                sel[k] = cid[q]
+                k += rx * rx + ry * ry + rz * rz < h2
+            for q in range(min(k, cap)):
+                nbr[i, q] = sel[q]
+            if k > cap:
+                overflow[0] = max(overflow[0], k)
+                k = cap
+            cnt[i] = k
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def spatial_keys(x, inv_h, keys, box):
+    """Linear index of each particle's cell in the particles' bounding box of cells (x fastest);
+    returns the number of cells. Sorting by it (a counting sort, O(n)) keeps particles of one
+    cell together and neighbouring cells close in memory."""
+    n = x.shape[0]
+    if n == 0:
+        return 1
+    lo = np.empty(3, np.int64)
+    hi = np.empty(3, np.int64)
+    for d in range(3):
+        mn = x[0, d]
+        mx = x[0, d]
+        for i in range(n):
+            mn = min(mn, x[i, d])
+            mx = max(mx, x[i, d])
+        lo[d] = np.int64(math.floor(mn * inv_h))
+        hi[d] = np.int64(math.floor(mx * inv_h))
+    nx = hi[0] - lo[0] + 1
+    ny = hi[1] - lo[1] + 1
+    nz = hi[2] - lo[2] + 1
+    box[0] = lo[0]
+    box[1] = lo[1]
+    box[2] = lo[2]
+    box[3] = nx
+    box[4] = ny
+    box[5] = nz
+    if nx * ny * nz > 8 * n + 1024:
+        return -1  # too sparse for a counting sort: the caller keeps the hash order
+    for i in prange(n):
+        cx = np.int64(math.floor(x[i, 0] * inv_h)) - lo[0]
+        cy = np.int64(math.floor(x[i, 1] * inv_h)) - lo[1]
+        cz = np.int64(math.floor(x[i, 2] * inv_h)) - lo[2]
+        keys[i] = (cz * ny + cy) * nx + cx
+    return nx * ny * nz
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
+    """Neighbour lists of particles stored in dense cell order (``spatial_keys``).
+
+    Cell ``L = (cz ny + cy) nx + cx`` holds particles ``cell_start[L]:cell_start[L+1]``, so
+    the three cells ``dx = -1, 0, 1`` of a row are one contiguous range: 9 ranges, no hashing,
+    no gathering. Same result as ``build_neighbor_list`` (the tests check both).
+    """
+    n = x.shape[0]
+    cap = nbr.shape[1]
+    h2 = h * h
+    inv_h = 1.0 / h
+    lx = box[0]
+    ly = box[1]
+    lz = box[2]
+    nx = box[3]
+    ny = box[4]
+    nz = box[5]
+    n_chunks = (n + CHUNK - 1) // CHUNK
+    for c in prange(n_chunks):
+        sel = np.empty(1024, np.int32)
+        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+            xi = x[i, 0]
+            yi = x[i, 1]
+            zi = x[i, 2]
+            cx = np.int64(math.floor(xi * inv_h)) - lx
+            cy = np.int64(math.floor(yi * inv_h)) - ly
+            cz = np.int64(math.floor(zi * inv_h)) - lz
+            x0 = max(cx - 1, 0)
+            x1 = min(cx + 1, nx - 1)
+            k = 0
+            for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+                for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    row = (z * ny + y) * nx
+                    j0 = cell_start[row + x0]
+                    j1 = cell_start[row + x1 + 1]
+                    if k + (j1 - j0) > sel.shape[0]:
+                        grown = np.empty(2 * (k + (j1 - j0)), np.int32)
+                        grown[:k] = sel[:k]
+                        sel = grown
+                    for j in range(j0, j1):
+                        rx = xi - x[j, 0]
+                        ry = yi - x[j, 1]
+                        rz = zi - x[j, 2]
+                        sel[k] = j
+                        k += rx * rx + ry * ry + rz * rz < h2
+            for q in range(min(k, cap)):
+                nbr[i, q] = sel[q]
             if k > cap:
                 overflow[0] = max(overflow[0], k)
                 k = cap
@@ -195,9 +313,26 @@ class HashGrid:
         self.cell_start = np.zeros(self.n_h + 1, np.int64)
         self.order = np.empty(n, np.int64)
         self.identity = np.arange(n, dtype=np.int64)
+        self.spatial_start = np.zeros(1, np.int64)
+        self.box = np.zeros(6, np.int64)
+        self.dense_cells = -1
         self.nbr = np.empty((n, self.capacity), np.int32)
         self.cnt = np.zeros(n, np.int32)
         self.overflow = np.zeros(1, np.int64)
+
+    def spatial_order(self, x):
+        """Order that puts particles into cell order (x fastest), for the reorder; the hash
+        order when the particles are too spread out for a dense cell index."""
+        if x.shape[0] != self.n:
+            self.resize(x.shape[0])
+        cells = spatial_keys(x, 1.0 / self.h, self.keys, self.box)
+        self.dense_cells = cells
+        if cells < 0:
+            return self.sort(x)
+        if self.spatial_start.shape[0] < cells + 1:
+            self.spatial_start = np.zeros(2 * cells + 1, np.int64)
+        counting_sort(self.keys, self.spatial_start[: cells + 1], self.order)
+        return self.order
 
     def sort(self, x):
         """Hash every particle and counting-sort; returns ``order`` (x[order] is table order)."""
@@ -207,12 +342,20 @@ class HashGrid:
         counting_sort(self.keys, self.cell_start, self.order)
         return self.order
 
-    def build(self, x, reordered: bool):
-        """Neighbour lists; ``reordered``: x was permuted into table order after ``sort``."""
+    def build(self, x, dense: bool = False):
+        """Neighbour lists of the particles at ``x``.
+
+        ``dense``: ``x`` was just put into the order of ``spatial_order`` (and that order was
+        dense), so the dense cell ranges serve; otherwise the report's hash table is built.
+        """
         self.overflow[0] = 0
-        order = self.identity if reordered else self.order
-        build_neighbor_list(x, self.h, self.n_h, self.cell_start, order, self.nbr, self.cnt,
-                            self.overflow)
+        if dense and self.dense_cells >= 0:
+            build_neighbor_list_dense(x, self.h, self.box, self.spatial_start, self.nbr,
+                                      self.cnt, self.overflow)
+        else:
+            self.sort(x)
+            build_neighbor_list(x, self.h, self.n_h, self.cell_start, self.order, self.nbr,
+                                self.cnt, self.overflow)
         if self.overflow[0] > 0:
             raise NeighborOverflow(
                 f"a particle has {int(self.overflow[0])} neighbours, more than the capacity "

@@ -39,7 +39,7 @@ def suggest(key: str, valid) -> str:
 
 _PRESET_DEFAULTS = {
     "seed": dict(
-        kernel="poly6", rest_density=997.0, gas_constant=30.0, viscosity=0.8e-3,
+        kernel="poly6", neighbor_search="hash", rest_density=997.0, gas_constant=30.0, viscosity=0.8e-3,
         viscosity_model="kelager", surface_tension=0.0728, surface_threshold=7.0, xsph=0.5,
         integrator="leapfrog", dt=0.02, cfl=0.0,
     ),
@@ -72,6 +72,9 @@ class FluidParams:
     dt                 fixed step, s (0 = adaptive); sub-stepped when above the stable bound
     cfl                CFL number of the adaptive step, ``dt = cfl h / (c + v_max)``
     dt_max             largest adaptive step, s (0: no cap; dfsph 0.005)
+    neighbor_search    "hash": the report's spatial hash table every step; "cells": the dense
+                       cell ranges of the per-step reorder (same neighbours, faster; falls back
+                       to the hash when the fluid is too spread out for a dense grid)
     max_neighbors      neighbour-list capacity per particle (0: twice the rest count, plus 8);
                        overflow is an error that says so, never silent
     density_tolerance  DFSPH mean density error tolerance (relative)
@@ -98,6 +101,7 @@ class FluidParams:
     cfl: float = 0.2
     dt_max: float = 0.0
     max_neighbors: int = 0
+    neighbor_search: str = "cells"
     density_tolerance: float = 0.001
     divergence_tolerance: float = 0.01
     max_iterations: int = 100
@@ -136,6 +140,8 @@ class FluidParams:
             bad("kernel", "the seed preset uses the report's poly6/spiky/viscosity kernels")
         if self.preset != "seed" and self.kernel == "poly6":
             bad("kernel", f"preset {self.preset} needs 'cubic' or 'wendland'")
+        if self.neighbor_search not in ("hash", "cells"):
+            bad("neighbor_search", f"must be 'hash' or 'cells', got {self.neighbor_search!r}")
         if self.integrator not in INTEGRATORS:
             bad("integrator", f"unknown integrator {self.integrator!r}"
                 f"{suggest(str(self.integrator), INTEGRATORS)}; choose euler or leapfrog")

@@ -106,6 +106,7 @@ class FluidSolver:
         self._si = np.empty(state.n, np.int64)
         self.substep_warned = False
         self.reorder_particles = True  # cell order every step (measured in benchmarks/core.py)
+        self.search = params.neighbor_search
         self.extra_arrays: list[np.ndarray] = []  # solver-owned per-particle arrays to reorder
 
     # -- recipe ---------------------------------------------------------------------------
@@ -121,10 +122,9 @@ class FluidSolver:
     def neighbors(self):
         s = self.state
         with self.timer("neighbors"):
-            order = self.grid.sort(s.x)
             if self.reorder_particles:
-                self.reorder(order)
-            self.grid.build(s.x, self.reorder_particles)
+                self.reorder(self.grid.spatial_order(s.x))
+            self.grid.build(s.x, dense=self.reorder_particles and self.search == "cells")
 
     def reorder(self, order):
         s = self.state

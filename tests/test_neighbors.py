@@ -19,6 +19,17 @@ def _brute(x, h, cap=512):
     return _sets(nbr, cnt)
 
 
+def test_spatial_order_is_a_permutation_in_cell_order():
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-0.3, 0.3, size=(2000, 3))
+    g = HashGrid(2000, 0.05, 64)
+    o = g.spatial_order(x).copy()
+    assert sorted(o.tolist()) == list(range(2000))
+    c = np.floor(x[o] / 0.05).astype(int)
+    lin = (c[:, 2] * 100 + c[:, 1]) * 100 + c[:, 0]
+    assert np.all(np.diff(lin) >= 0)
+
+
 def _hashed(x, h, n_h=None, reorder=False, cap=512):
     """Hash-grid neighbours in the original indexing (optionally via a reordered copy)."""
     n = x.shape[0]
@@ -42,6 +53,17 @@ def _hashed(x, h, n_h=None, reorder=False, cap=512):
     build_neighbor_list(x, h, n_h, start, order, nbr, cnt, over)
     assert over[0] == 0
     return _sets(nbr, cnt)
+
+
+@pytest.mark.parametrize("spread", [0.3, 3.0])
+def test_dense_cells_equal_brute_force(spread):
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-spread, spread, size=(1200, 3))
+    g = HashGrid(1200, 0.08, 512)
+    o = g.spatial_order(x).copy()
+    xs = np.ascontiguousarray(x[o])
+    g.build(xs, dense=True)  # falls back to the hash table when too sparse (spread 3)
+    assert _sets(g.nbr, g.cnt) == _brute(xs, 0.08)
 
 
 def test_next_prime():
@@ -89,6 +111,5 @@ def test_property_hashed_equals_brute_force(n, h, offset, seed):
 def test_overflow_is_reported_not_silent():
     x = np.random.default_rng(3).uniform(0, 0.01, size=(50, 3))
     g = HashGrid(50, 0.1, capacity=16)
-    g.sort(x)
     with pytest.raises(RuntimeError, match="max_neighbors"):
-        g.build(x, reordered=False)
+        g.build(x)
