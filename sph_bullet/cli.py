@@ -1,0 +1,200 @@
+"""The ``sph-bullet`` command line: run, play, bench, validate.
+
+Exit codes: 0 done, 2 bad input (one clear line on stderr), 1 a failure during the run (one
+clear line), 130 interrupted (the recording so far is flushed and stays playable).
+With ``--json`` the last line of stdout is one JSON object.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import warnings
+
+
+class UsageError(Exception):
+    pass
+
+
+def _fail(code: int, msg: str):
+    print(f"sph-bullet: error: {msg}", file=sys.stderr)
+    return code
+
+
+def cmd_run(a) -> int:
+    from .config import load_scene
+    from .simulation import Simulation
+
+    scene = load_scene(a.scene, duration=a.duration, out=a.out)
+    rec_path = scene.output.rerun
+    recorder = None
+    if rec_path:
+        from .recorder import Recorder
+        try:
+            recorder = Recorder(rec_path, scene.name)
+        except OSError as e:
+            raise UsageError(f"output: {e}") from None
+    sim = Simulation.from_scene(scene)
+    frame_dt = 1.0 / scene.output.fps
+    next_frame = 0.0
+    show = sys.stdout.isatty() and not a.json
+    bar = None
+    if show:
+        from tqdm import tqdm
+        bar = tqdm(total=scene.duration, unit="s", unit_scale=False, desc=scene.name,
+                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s sim [{elapsed}<{remaining}"
+                              "{postfix}]")
+    wall0 = time.perf_counter()
+    dt_used = 0.0
+    max_err = 0.0
+    mean_err_sum, n_err = 0.0, 0
+    interrupted = False
+    try:
+        if recorder:
+            recorder.geometry(sim.colliders)
+        while sim.state.t < scene.duration - 1e-12:
+            if recorder and sim.state.t >= next_frame - 1e-12:
+                with sim.timer("recording"):
+                    recorder.frame(sim, dt_used)
+                next_frame += frame_dt
+            t0 = sim.state.t
+            dt_used = sim.step(scene.duration - sim.state.t)
+            me, mx = sim.density_error()
+            max_err = max(max_err, mx)
+            mean_err_sum += me
+            n_err += 1
+            if bar:
+                bar.update(sim.state.t - t0)
+                el = time.perf_counter() - wall0
+                bar.set_postfix_str(f"{sim.state.n} particles, {sim.state.steps / el:.0f} "
+                                    f"steps/s")
+        if recorder:
+            recorder.frame(sim, dt_used)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar:
+            bar.close()
+        if recorder:
+            recorder.close()
+    wall = time.perf_counter() - wall0
+    import numpy as np
+    mean_err, _ = sim.density_error()
+    summary = {
+        "scene": scene.name, "preset": scene.fluid.preset, "particles": sim.state.n,
+        "steps": sim.state.steps, "sim_time": round(sim.state.t, 9), "wall_time": wall,
+        "escaped": sim.escaped, "nan": bool(not np.isfinite(sim.state.x).all()),
+        "mean_density_error": mean_err, "max_density_error": max_err,
+        "mean_density_error_run": mean_err_sum / max(n_err, 1),
+        "recording": rec_path, "colliders": len(sim.colliders),
+        "closest_point_queries": sim.colliders.queries,
+        "phases_s": {k: round(v, 4) for k, v in sim.timer.seconds.items()},
+        "interrupted": interrupted,
+    }
+    if a.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scene.name}: {sim.state.n} particles, {sim.state.steps} steps, "
+              f"{sim.state.t:.3f} s simulated in {wall:.1f} s; escaped {sim.escaped}; "
+              f"density error mean {mean_err:.2%} max {max_err:.2%}"
+              + (f"; recording {rec_path}" if rec_path else ""))
+    sim.close()
+    return 130 if interrupted else 0
+
+
+def cmd_play(a) -> int:
+    if not os.path.isfile(a.recording):
+        raise UsageError(f"recording not found: {a.recording}")
+    from .recorder import play, summary
+    try:
+        s = summary(a.recording)
+    except Exception as e:  # noqa: BLE001 - any decoding failure means a corrupt file
+        raise UsageError(f"{a.recording}: not a readable Rerun recording ({e})") from None
+    if a.summary:
+        if a.json:
+            print(json.dumps(s))
+        else:
+            print(f"{a.recording}: {s['frames']} frames, {s['particles']} particles, "
+                  f"t = {s['t_start']:.3f} .. {s['t_end']:.3f} s")
+        return 0
+    return play(a.recording)
+
+
+def cmd_bench(a) -> int:
+    from .bench import run_bench
+    result = run_bench(quick=a.quick)
+    if a.json:
+        print(json.dumps(result))
+    return 0
+
+
+def cmd_validate(a) -> int:
+    from .validate import CASES, run_cases
+    for c in a.cases:
+        if c not in CASES:
+            raise UsageError(f"unknown validation case {c!r}; choose from {', '.join(CASES)}")
+    if a.plot:
+        os.makedirs(a.plot, exist_ok=True)
+    result = run_cases(a.cases or list(CASES), plot_dir=a.plot, full=a.full,
+                       presets=a.preset or None)
+    if a.json:
+        print(json.dumps(result))
+    return 0 if result["passed"] else 1
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="sph-bullet", description="SPH water for PyBullet scenes")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="simulate a scene file")
+    r.add_argument("scene")
+    r.add_argument("--duration", type=float)
+    r.add_argument("--out", help="recording path (.rrd); '' for none")
+    r.add_argument("--json", action="store_true")
+    p = sub.add_parser("play", help="open a recording in the Rerun viewer")
+    p.add_argument("recording")
+    p.add_argument("--summary", action="store_true", help="print frames, particles, time span")
+    p.add_argument("--json", action="store_true")
+    b = sub.add_parser("bench", help="throughput and per-phase profile")
+    b.add_argument("--quick", action="store_true")
+    b.add_argument("--json", action="store_true")
+    v = sub.add_parser("validate", help="physics checks against references")
+    v.add_argument("cases", nargs="*")
+    v.add_argument("--preset", action="append", choices=["seed", "wcsph", "dfsph"])
+    v.add_argument("--full", action="store_true", help="full resolution (slow)")
+    v.add_argument("--json", action="store_true")
+    v.add_argument("--plot", metavar="DIR")
+    for s in (r, p, b, v):
+        s.add_argument("--debug", action="store_true", help="show tracebacks")
+    return ap
+
+
+def main(argv=None) -> int:
+    from .params import ConfigError
+    from .simulation import SimulationError
+
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    warnings.simplefilter("once", RuntimeWarning)
+    warnings.showwarning = lambda msg, cat, *rest, **kw: print(
+        f"sph-bullet: warning: {msg}", file=sys.stderr)
+    try:
+        return {"run": cmd_run, "play": cmd_play, "bench": cmd_bench,
+                "validate": cmd_validate}[a.cmd](a)
+    except (ConfigError, UsageError) as e:
+        if a.debug:
+            raise
+        return _fail(2, str(e))
+    except (SimulationError, RuntimeError, OSError) as e:
+        if a.debug:
+            raise
+        return _fail(1, str(e))
+    except KeyboardInterrupt:
+        return _fail(130, "interrupted")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,347 @@
+"""PyBullet colliders: URDF bodies that answer the particles' closest-point queries.
+
+PyBullet is the geometry oracle (``getClosestPoints`` of a sphere shape against a body, via
+``collisionShapeA``/``collisionShapePositionA``, so no body is created per particle). The
+answer for a particle, distance ``d`` of its centre to the surface, outward normal ``n`` and
+surface velocity, fills ``walls.WallData``; contacts and the SPH wall terms use it.
+
+Measured here (``benchmarks/colliders.py``): about 2-4 us per query, more than a whole SPH
+particle-step, so:
+
+- broad phase in Numba: only particles inside a collider's AABB plus the kernel support are
+  candidates; a scene without colliders makes no query at all (``queries`` counts them);
+- ``mode = "cached"`` (default for static and kinematic colliders): ``getClosestPoints`` is
+  sampled once on a grid around the collider, in its body frame, and cached on disk keyed by
+  the URDF's content, scale and resolution; each step looks it up in Numba;
+- ``mode = "direct"``: the exact reference, one query per candidate particle per step.
+
+A static mesh is loaded as a two-sided concave triangle mesh (``concave="yes"`` in the URDF, or
+``GEOM_FORCE_CONCAVE_TRIMESH``), so a particle that crossed a thin wall would be pushed further
+out; the step bound in ``integrate.stable_dt`` (no particle moves more than half its radius)
+guarantees none crosses in one step.
+
+Kinematic colliders (moved by the user with ``resetBasePositionAndOrientation``) are read back
+each step; their velocity is the finite difference of their pose between steps.
+
+Plugin behaviour: given a client id, this module uses it and only loads what it is asked to;
+it never connects, resets or steps a world it was given.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from .params import ConfigError
+from .walls import FAR, WallData, broad_phase, lookup_grid
+
+CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
+                                                            "sph_bullet"))
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    return np.array(pb.getMatrixFromQuaternion(q), dtype=np.float64).reshape(3, 3)
+
+
+def check_urdf(path: str, where: str) -> None:
+    """Fail early with one clear line: the URDF or a mesh it names is missing or malformed."""
+    if not os.path.isfile(path):
+        raise ConfigError(f"{where}: URDF not found: {path}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ConfigError(f"{where}: malformed URDF {path}: {e}") from None
+    if root.tag != "robot":
+        raise ConfigError(f"{where}: {path} is not a URDF (root element <{root.tag}>)")
+    base = os.path.dirname(path)
+    for mesh in root.iter("mesh"):
+        fn = mesh.get("filename", "")
+        if fn.startswith("package://"):
+            continue
+        full = fn if os.path.isabs(fn) else os.path.join(base, fn)
+        if not os.path.isfile(full):
+            raise ConfigError(f"{where}: mesh {fn!r} named in {path} not found")
+
+
+@dataclass
+class Shape:
+    """One collision shape, for drawing: kind 'box' | 'sphere' | 'cylinder' | 'capsule' |
+    'mesh', dims (half extents / radius, length / scale), mesh file, pose in the link frame."""
+
+    kind: str
+    dims: tuple
+    mesh: str | None
+    position: tuple
+    orientation: tuple
+    link: int
+
+
+@dataclass
+class Collider:
+    """A PyBullet body the particles collide with.
+
+    restitution       c_R in [0, 1]
+    friction          Coulomb coefficient of the tangential velocity change (0: free slip)
+    penetration_only  Kelager's variant: reflect only the velocity gained inside
+    kinematic         pose is read back every step (the user moves it)
+    dynamic           a two-way coupled rigid body (see ``bodies.py``)
+    """
+
+    name: str
+    body: int
+    client: int
+    urdf: str
+    restitution: float = 0.0
+    friction: float = 0.0
+    penetration_only: bool = False
+    kinematic: bool = False
+    dynamic: bool = False
+    mode: str = "cached"
+    scale: float = 1.0
+    shapes: list = field(default_factory=list)
+    # cached grid (body frame)
+    origin: np.ndarray | None = None
+    cell: float = 0.0
+    dist: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    band: float = 0.0
+    # pose and velocity
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rot: np.ndarray = field(default_factory=lambda: np.eye(3))
+    quat: tuple = (0.0, 0.0, 0.0, 1.0)
+    lin_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ang_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    aabb_local: tuple | None = None
+
+    def read_pose(self, dt: float | None = None, velocity_from_engine: bool = False):
+        pos, q = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        pos = np.array(pos, dtype=np.float64)
+        rot = quat_to_matrix(q)
+        if velocity_from_engine:
+            lv, av = pb.getBaseVelocity(self.body, physicsClientId=self.client)
+            self.lin_vel, self.ang_vel = np.array(lv, float), np.array(av, float)
+        elif dt:
+            self.lin_vel = (pos - self.pos) / dt
+            dr = rot @ self.rot.T  # small rotation over dt -> angular velocity
+            w = np.array([dr[2, 1] - dr[1, 2], dr[0, 2] - dr[2, 0], dr[1, 0] - dr[0, 1]]) / 2.0
+            self.ang_vel = w / dt
+        self.pos, self.rot, self.quat = pos, rot, q
+
+    def world_aabb(self, margin: float):
+        lo, hi = pb.getAABB(self.body, -1, physicsClientId=self.client)
+        lo = np.array(lo) - margin
+        hi = np.array(hi) + margin
+        n = pb.getNumJoints(self.body, physicsClientId=self.client)
+        for link in range(n):
+            a, b = pb.getAABB(self.body, link, physicsClientId=self.client)
+            lo = np.minimum(lo, np.array(a) - margin)
+            hi = np.maximum(hi, np.array(b) + margin)
+        return lo, hi
+
+
+class ColliderSet:
+    """The colliders of a scene, and the queries that fill ``WallData``.
+
+    client     PyBullet client id (used as given; never connected, reset or stepped here)
+    radius     particle radius r (contact distance)
+    support    kernel support h (walls act on density and pressure within h)
+    resolution grid cell of the cached mode, m (default: the particle spacing)
+    """
+
+    def __init__(self, client: int, radius: float, support: float, resolution: float | None = None):
+        self.client = client
+        self.radius = float(radius)
+        self.support = float(support)
+        self.resolution = float(resolution or 2.0 * radius)
+        self.colliders: list[Collider] = []
+        self.queries = 0  # getClosestPoints calls made, all modes
+        self.candidates = 0  # particles that passed the broad phase, last query
+        self._sphere = None
+        self._probe = None
+        self._mask = None
+        self._cand = np.zeros(1, np.int64)
+
+    def __len__(self):
+        return len(self.colliders)
+
+    # -- loading ------------------------------------------------------------------------
+    def load(self, urdf: str, name: str | None = None, position=(0, 0, 0),
+             orientation=(0, 0, 0, 1), scale: float = 1.0, restitution: float = 0.0,
+             friction: float = 0.0, penetration_only: bool = False, kinematic: bool = False,
+             mode: str = "cached", where: str = "collider") -> Collider:
+        """Load a static (or kinematic) collider from a URDF with ``useFixedBase``."""
+        check_urdf(urdf, where)
+        if len(orientation) == 3:
+            orientation = pb.getQuaternionFromEuler(orientation)
+        body = pb.loadURDF(urdf, list(position), list(orientation), useFixedBase=True,
+                           globalScaling=scale, flags=pb.URDF_USE_IMPLICIT_CYLINDER,
+                           physicsClientId=self.client)
+        if body < 0:
+            raise ConfigError(f"{where}: PyBullet could not load {urdf}")
+        return self.add_body(body, urdf, name, scale, restitution, friction, penetration_only,
+                             kinematic, mode)
+
+    def add_body(self, body: int, urdf: str = "", name: str | None = None, scale: float = 1.0,
+                 restitution: float = 0.0, friction: float = 0.0,
+                 penetration_only: bool = False, kinematic: bool = False,
+                 mode: str = "cached", dynamic: bool = False) -> Collider:
+        """Use a body already in the client (e.g. the user's own) as a collider."""
+        if mode not in ("cached", "direct"):
+            raise ConfigError(f"collider.mode: must be 'cached' or 'direct', got {mode!r}")
+        name = name or os.path.splitext(os.path.basename(urdf))[0] or f"body{body}"
+        names = {c.name for c in self.colliders}
+        base, k = name, 1
+        while name in names:
+            k += 1
+            name = f"{base}_{k}"
+        c = Collider(name=name, body=body, client=self.client, urdf=urdf,
+                     restitution=restitution, friction=friction,
+                     penetration_only=penetration_only, kinematic=kinematic, dynamic=dynamic,
+                     mode=mode, scale=scale)
+        c.read_pose()
+        c.shapes = self._shapes(body, urdf)
+        if mode == "cached":
+            self._build_grid(c)
+        self.colliders.append(c)
+        return c
+
+    def _shapes(self, body: int, urdf: str) -> list[Shape]:
+        out = []
+        for link in range(-1, pb.getNumJoints(body, physicsClientId=self.client)):
+            for sd in pb.getCollisionShapeData(body, link, physicsClientId=self.client):
+                geom, dims, fn = sd[2], sd[3], sd[4]
+                fn = fn.decode() if isinstance(fn, bytes) else fn
+                kind = {pb.GEOM_BOX: "box", pb.GEOM_SPHERE: "sphere",
+                        pb.GEOM_CYLINDER: "cylinder", pb.GEOM_CAPSULE: "capsule",
+                        pb.GEOM_MESH: "mesh"}.get(geom, "other")
+                out.append(Shape(kind, tuple(dims), fn or None, tuple(sd[5]), tuple(sd[6]), link))
+        return out
+
+    # -- closest points -----------------------------------------------------------------
+    def _closest(self, c: Collider, point, radius: float, threshold: float):
+        """(d, n) from the centre of a sphere of ``radius`` at ``point`` to body ``c``; the
+        smallest distance over its links and shapes, or None beyond ``threshold``."""
+        if self._sphere is None:
+            self._sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=self.radius,
+                                                   physicsClientId=self.client)
+            self._probe = pb.createCollisionShape(pb.GEOM_SPHERE, radius=1e-3,
+                                                  physicsClientId=self.client)
+        shape = self._sphere if radius == self.radius else self._probe
+        self.queries += 1
+        pts = pb.getClosestPoints(bodyA=-1, bodyB=c.body, distance=threshold,
+                                  collisionShapeA=shape, collisionShapePositionA=list(point),
+                                  physicsClientId=self.client)
+        if not pts:
+            return None
+        best = min(pts, key=lambda q: q[8])
+        return best[8] + radius, best[7]
+
+    def _cache_key(self, c: Collider) -> str:
+        h = hashlib.sha256()
+        if c.urdf and os.path.isfile(c.urdf):
+            with open(c.urdf, "rb") as f:
+                h.update(f.read())
+            for s in c.shapes:
+                if s.mesh and os.path.isfile(s.mesh):
+                    with open(s.mesh, "rb") as f:
+                        h.update(f.read())
+        else:
+            h.update(repr([(s.kind, s.dims, s.position, s.orientation) for s in c.shapes]).encode())
+        h.update(repr((c.scale, round(self.resolution, 9), round(self.support, 9), 2)).encode())
+        return h.hexdigest()[:24]
+
+    def _build_grid(self, c: Collider):
+        """Sample distance and normal on a grid around the collider, in its body frame."""
+        band = self.support + 2.0 * self.resolution
+        lo, hi = c.world_aabb(band)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        local = (corners - c.pos) @ c.rot
+        llo, lhi = local.min(axis=0), local.max(axis=0)
+        cell = self.resolution
+        dims = np.maximum(np.ceil((lhi - llo) / cell).astype(int) + 1, 2)
+        if int(np.prod(dims)) > 8_000_000:
+            cell = float(((lhi - llo).prod() / 8_000_000) ** (1 / 3))
+            dims = np.maximum(np.ceil((lhi - llo) / cell).astype(int) + 1, 2)
+        c.origin, c.cell, c.band = llo.astype(np.float64), float(cell), float(band)
+        c.aabb_local = (llo, lhi)
+        key = self._cache_key(c)
+        path = os.path.join(CACHE_DIR, f"{key}.npz")
+        if os.path.isfile(path):
+            try:
+                z = np.load(path)
+                if tuple(z["dist"].shape) == tuple(dims):
+                    c.dist = np.ascontiguousarray(z["dist"])
+                    c.normal = np.ascontiguousarray(z["normal"])
+                    return
+            except (OSError, ValueError, KeyError):
+                pass  # corrupt cache entry: rebuild it
+        dist = np.full(tuple(dims), band)
+        normal = np.zeros(tuple(dims) + (3,))
+        gx = [llo[k] + cell * np.arange(dims[k]) for k in range(3)]
+        for i, x in enumerate(gx[0]):
+            for j, y in enumerate(gx[1]):
+                for k, z in enumerate(gx[2]):
+                    pw = c.pos + c.rot @ np.array([x, y, z])
+                    r = self._closest(c, pw, 1e-3, band)
+                    if r is not None:
+                        dist[i, j, k] = min(r[0], band)
+                        normal[i, j, k] = c.rot.T @ np.asarray(r[1])
+        c.dist, c.normal = dist, normal
+        try:
+            os.makedirs(CACHE_DIR, exist_ok=True)
+            tmp = path + f".{os.getpid()}.tmp.npz"
+            np.savez_compressed(tmp, dist=dist, normal=normal)
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a read-only cache only costs the rebuild next time
+
+    # -- per step -------------------------------------------------------------------------
+    def update_poses(self, dt: float):
+        for c in self.colliders:
+            if c.kinematic:
+                c.read_pose(dt)
+            elif c.dynamic:
+                c.read_pose(velocity_from_engine=True)
+
+    def query(self, x: np.ndarray, walls: WallData):
+        """Fill ``walls`` (d, n, v for every collider and particle) at positions ``x``."""
+        margin = self.support
+        total = 0
+        for ci, c in enumerate(self.colliders):
+            lo, hi = c.world_aabb(margin) if (c.kinematic or c.dynamic or not hasattr(c, "_aabb")) \
+                else c._aabb
+            if not (c.kinematic or c.dynamic):
+                c._aabb = (lo, hi)
+            if c.mode == "cached":
+                lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
+                            c.dist, c.normal, min(c.band, self.support), walls.d[ci],
+                            walls.n[ci], walls.v[ci], self._cand)
+                total += int(self._cand[0])
+            else:
+                total += self._query_direct(ci, c, x, walls, lo, hi)
+        self.candidates = total
+
+    def _query_direct(self, ci: int, c: Collider, x, walls: WallData, lo, hi) -> int:
+        """Exact reference: one ``getClosestPoints`` per candidate particle."""
+        if self._mask is None or self._mask.shape[0] != x.shape[0]:
+            self._mask = np.zeros(x.shape[0], np.bool_)
+        n = broad_phase(x, lo, hi, self._mask)
+        walls.d[ci].fill(FAR)
+        idx = np.flatnonzero(self._mask)
+        for i in idx:  # PyBullet has no batched closest-point call; this is the reference mode
+            r = self._closest(c, x[i], self.radius, self.support)
+            if r is None:
+                continue
+            d, nrm = r
+            nrm = np.asarray(nrm)
+            walls.d[ci, i] = d
+            walls.n[ci, i] = nrm
+            s = x[i] - d * nrm - c.pos
+            walls.v[ci, i] = c.lin_vel + np.cross(c.ang_vel, s)
+        return n

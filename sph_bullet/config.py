@@ -1,0 +1,316 @@
+"""Scene files (TOML) parsed into frozen, validated configuration.
+
+Paths are relative to the scene file; z is up; SI units. Every unknown key, wrong type or
+out-of-range value is a ``ConfigError`` whose one-line message names the file and the key
+(with the closest valid key for a misspelling); nothing runs on a half-valid scene.
+See ``DESIGN.md`` ("Contracts") and the README for the format.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .params import ConfigError, FluidParams, suggest
+from .state import block_counts
+
+MAX_PARTICLES = 20_000_000  # about 1 KiB each: 20 GiB, the machine's memory
+
+
+@dataclass(frozen=True)
+class Block:
+    min: tuple
+    max: tuple
+    velocity: tuple = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Prescribed sinusoidal motion of a kinematic collider: x(t) = x0 + A sin(2 pi f t) axis."""
+    axis: tuple = (1.0, 0.0, 0.0)
+    amplitude: float = 0.0
+    frequency: float = 0.0
+
+
+@dataclass(frozen=True)
+class ColliderConfig:
+    urdf: str
+    name: str = ""
+    position: tuple = (0.0, 0.0, 0.0)
+    orientation: tuple = (0.0, 0.0, 0.0)
+    scale: float = 1.0
+    restitution: float = 0.0
+    friction: float = 0.0
+    penetration_only: bool = False
+    kinematic: bool = False
+    mode: str = "cached"
+    motion: Motion | None = None
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    urdf: str
+    name: str = ""
+    position: tuple = (0.0, 0.0, 0.0)
+    orientation: tuple = (0.0, 0.0, 0.0)
+    scale: float = 1.0
+    density: float = 500.0
+    velocity: tuple = (0.0, 0.0, 0.0)
+    angular_velocity: tuple = (0.0, 0.0, 0.0)
+    restitution: float = 0.0
+    friction: float = 0.0
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    rerun: str | None = None
+    fps: float = 50.0
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    name: str
+    path: str
+    duration: float
+    gravity: tuple
+    domain_min: tuple
+    domain_max: tuple
+    fluid: FluidParams
+    blocks: tuple
+    colliders: tuple = ()
+    bodies: tuple = ()
+    output: OutputConfig = field(default_factory=OutputConfig)
+    collider_resolution: float = 0.0
+
+    @property
+    def n_particles(self) -> int:
+        return int(sum(np.prod(block_counts(b.min, b.max, self.fluid.spacing))
+                       for b in self.blocks))
+
+
+class _Reader:
+    def __init__(self, path):
+        self.path = path
+
+    def err(self, key, msg):
+        return ConfigError(f"{self.path}: {key}: {msg}")
+
+    def check_keys(self, table, valid, prefix):
+        for k in table:
+            if k not in valid:
+                where = f"{prefix}.{k}" if prefix else k
+                raise self.err(where, f"unknown key{suggest(k, valid)}")
+
+    def number(self, table, key, prefix, default=None, lo=None, hi=None, strict_lo=False):
+        where = f"{prefix}.{key}" if prefix else key
+        if key not in table:
+            if default is None:
+                raise self.err(where, "missing (required)")
+            return default
+        v = table[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.err(where, f"must be a number, got {type(v).__name__} {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.err(where, f"must be finite, got {v}")
+        if lo is not None and (v < lo or (strict_lo and v == lo)):
+            raise self.err(where, f"must be {'>' if strict_lo else '>='} {lo:g}, got {v:g}")
+        if hi is not None and v > hi:
+            raise self.err(where, f"must be <= {hi:g}, got {v:g}")
+        return v
+
+    def vector(self, table, key, prefix, default=None, length=3, allow=(3,)):
+        where = f"{prefix}.{key}" if prefix else key
+        if key not in table:
+            if default is None:
+                raise self.err(where, "missing (required)")
+            return tuple(default)
+        v = table[key]
+        if not isinstance(v, list) or len(v) not in allow or any(
+                isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e)
+                for e in v):
+            raise self.err(where, f"must be a list of {' or '.join(map(str, allow))} finite "
+                                  f"numbers, got {v!r}")
+        return tuple(float(e) for e in v)
+
+    def boolean(self, table, key, prefix, default=False):
+        if key not in table:
+            return default
+        v = table[key]
+        if not isinstance(v, bool):
+            raise self.err(f"{prefix}.{key}", f"must be true or false, got {v!r}")
+        return v
+
+    def string(self, table, key, prefix, default=None, choices=None):
+        where = f"{prefix}.{key}" if prefix else key
+        if key not in table:
+            if default is None:
+                raise self.err(where, "missing (required)")
+            return default
+        v = table[key]
+        if not isinstance(v, str):
+            raise self.err(where, f"must be a string, got {v!r}")
+        if choices and v not in choices:
+            raise self.err(where, f"must be one of {', '.join(choices)}, got {v!r}"
+                                  f"{suggest(v, choices)}")
+        return v
+
+    def file(self, table, key, prefix):
+        v = self.string(table, key, prefix)
+        full = v if os.path.isabs(v) else os.path.join(os.path.dirname(self.path), v)
+        full = os.path.normpath(full)
+        if not os.path.isfile(full):
+            raise self.err(f"{prefix}.{key}", f"file not found: {v} (looked in {full})")
+        return full
+
+
+TOP_KEYS = ("name", "duration", "gravity", "domain", "fluid", "collider", "body", "output",
+            "collider_resolution")
+COLLIDER_KEYS = ("urdf", "name", "position", "orientation", "scale", "restitution", "friction",
+                 "penetration_only", "kinematic", "mode", "motion")
+BODY_KEYS = ("urdf", "name", "position", "orientation", "scale", "density", "velocity",
+             "angular_velocity", "restitution", "friction")
+
+
+def load_scene(path: str, duration: float | None = None, out: str | None = None) -> SceneConfig:
+    """Parse and validate a scene file; ``duration``/``out`` override the file's values."""
+    path = os.path.abspath(path)
+    if not os.path.isfile(path):
+        raise ConfigError(f"{path}: scene file not found")
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: cannot read: {e}") from None
+    return scene_from_dict(data, path, duration, out)
+
+
+def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConfig:
+    R = _Reader(path)
+    R.check_keys(data, TOP_KEYS, "")
+    name = R.string(data, "name", "", default=os.path.splitext(os.path.basename(path))[0])
+    dur = R.number(data, "duration", "", default=1.0, lo=0.0, strict_lo=True)
+    if duration is not None:
+        if not (math.isfinite(duration) and duration > 0):
+            raise ConfigError(f"--duration: must be a positive number of seconds, got {duration}")
+        dur = float(duration)
+    gravity = R.vector(data, "gravity", "", default=(0.0, 0.0, -9.81))
+    dom = data.get("domain", {})
+    if not isinstance(dom, dict):
+        raise R.err("domain", "must be a table with min and max")
+    R.check_keys(dom, ("min", "max"), "domain")
+    dmin = R.vector(dom, "min", "domain")
+    dmax = R.vector(dom, "max", "domain")
+    if any(a >= b for a, b in zip(dmin, dmax)):
+        raise R.err("domain", f"min {dmin} must be below max {dmax} on every axis")
+
+    fl = data.get("fluid")
+    if not isinstance(fl, dict):
+        raise R.err("fluid", "missing [fluid] table")
+    fl = dict(fl)
+    preset = R.string(fl, "preset", "fluid", default="wcsph", choices=("seed", "wcsph", "dfsph"))
+    raw_blocks = fl.pop("block", None)
+    fl.pop("preset", None)
+    if not isinstance(raw_blocks, list) or not raw_blocks:
+        raise R.err("fluid.block", "at least one [[fluid.block]] with min and max is required")
+    blocks = []
+    for k, b in enumerate(raw_blocks):
+        pre = f"fluid.block[{k}]"
+        if not isinstance(b, dict):
+            raise R.err(pre, "must be a table")
+        R.check_keys(b, ("min", "max", "velocity"), pre)
+        lo, hi = R.vector(b, "min", pre), R.vector(b, "max", pre)
+        if any(a >= c for a, c in zip(lo, hi)):
+            raise R.err(pre, f"min {lo} must be below max {hi} on every axis")
+        if any(a < d0 for a, d0 in zip(lo, dmin)) or any(c > d1 for c, d1 in zip(hi, dmax)):
+            raise R.err(pre, f"block {lo}..{hi} lies outside the domain {dmin}..{dmax}")
+        blocks.append(Block(lo, hi, R.vector(b, "velocity", pre, default=(0.0, 0.0, 0.0))))
+    valid = FluidParams.settable()
+    for k, v in fl.items():
+        if k not in valid or k in ("preset", "height", "gravity"):
+            raise R.err(f"fluid.{k}", f"unknown key{suggest(k, [x for x in valid if x not in ('height', 'gravity')])}")
+        if isinstance(v, (list, dict)):
+            raise R.err(f"fluid.{k}", f"must be a single value, got {v!r}")
+    height = max(b.max[2] for b in blocks) - dmin[2]
+    speed0 = max(math.sqrt(sum(c * c for c in b.velocity)) for b in blocks)
+    g = math.sqrt(sum(c * c for c in gravity))
+    # fastest expected flow: the fall from the top of the fluid plus the initial speed
+    height_eq = height + speed0 * speed0 / (2 * g) if g > 0 else height
+    try:
+        fluid = FluidParams.from_preset(preset, height=max(height_eq, 1e-3), gravity=g or 9.81,
+                                        **fl)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+    except TypeError as e:
+        raise ConfigError(f"{path}: fluid: {e}") from None
+
+    colliders = []
+    raw = data.get("collider", [])
+    if not isinstance(raw, list):
+        raise R.err("collider", "use [[collider]] tables")
+    for k, c in enumerate(raw):
+        pre = f"collider[{k}]"
+        R.check_keys(c, COLLIDER_KEYS, pre)
+        motion = None
+        if "motion" in c:
+            m = c["motion"]
+            if not isinstance(m, dict):
+                raise R.err(f"{pre}.motion", "must be a table {axis, amplitude, frequency}")
+            R.check_keys(m, ("axis", "amplitude", "frequency"), f"{pre}.motion")
+            motion = Motion(R.vector(m, "axis", f"{pre}.motion", default=(1.0, 0.0, 0.0)),
+                            R.number(m, "amplitude", f"{pre}.motion", default=0.0, lo=0.0),
+                            R.number(m, "frequency", f"{pre}.motion", default=0.0, lo=0.0))
+        colliders.append(ColliderConfig(
+            urdf=R.file(c, "urdf", pre), name=R.string(c, "name", pre, default=""),
+            position=R.vector(c, "position", pre, default=(0, 0, 0)),
+            orientation=R.vector(c, "orientation", pre, default=(0, 0, 0), allow=(3, 4)),
+            scale=R.number(c, "scale", pre, default=1.0, lo=0.0, strict_lo=True),
+            restitution=R.number(c, "restitution", pre, default=0.0, lo=0.0, hi=1.0),
+            friction=R.number(c, "friction", pre, default=0.0, lo=0.0),
+            penetration_only=R.boolean(c, "penetration_only", pre),
+            kinematic=R.boolean(c, "kinematic", pre) or motion is not None,
+            mode=R.string(c, "mode", pre, default="cached", choices=("cached", "direct")),
+            motion=motion))
+    bodies = []
+    raw = data.get("body", [])
+    if not isinstance(raw, list):
+        raise R.err("body", "use [[body]] tables")
+    for k, b in enumerate(raw):
+        pre = f"body[{k}]"
+        R.check_keys(b, BODY_KEYS, pre)
+        bodies.append(BodyConfig(
+            urdf=R.file(b, "urdf", pre), name=R.string(b, "name", pre, default=""),
+            position=R.vector(b, "position", pre, default=(0, 0, 0)),
+            orientation=R.vector(b, "orientation", pre, default=(0, 0, 0), allow=(3, 4)),
+            scale=R.number(b, "scale", pre, default=1.0, lo=0.0, strict_lo=True),
+            density=R.number(b, "density", pre, default=500.0, lo=0.0, strict_lo=True),
+            velocity=R.vector(b, "velocity", pre, default=(0, 0, 0)),
+            angular_velocity=R.vector(b, "angular_velocity", pre, default=(0, 0, 0)),
+            restitution=R.number(b, "restitution", pre, default=0.0, lo=0.0, hi=1.0),
+            friction=R.number(b, "friction", pre, default=0.0, lo=0.0)))
+    o = data.get("output", {})
+    if not isinstance(o, dict):
+        raise R.err("output", "must be a table")
+    R.check_keys(o, ("rerun", "fps"), "output")
+    rr = R.string(o, "rerun", "output", default="") or None
+    if rr and not os.path.isabs(rr):
+        rr = os.path.join(os.path.dirname(path), rr)
+    if out is not None:
+        rr = out or None
+    output = OutputConfig(rerun=rr, fps=R.number(o, "fps", "output", default=50.0, lo=0.0,
+                                                 strict_lo=True))
+    res = R.number(data, "collider_resolution", "", default=0.0, lo=0.0)
+    scene = SceneConfig(name=name, path=path, duration=dur, gravity=gravity, domain_min=dmin,
+                        domain_max=dmax, fluid=fluid, blocks=tuple(blocks),
+                        colliders=tuple(colliders), bodies=tuple(bodies), output=output,
+                        collider_resolution=res)
+    n = scene.n_particles
+    if n > MAX_PARTICLES:
+        raise R.err("fluid.spacing", f"{n:,} particles exceed the limit of {MAX_PARTICLES:,} "
+                                     f"(about 1 KiB of memory each); use a larger spacing")
+    return scene

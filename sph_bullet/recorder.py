@@ -1,0 +1,155 @@
+"""Rerun recordings (the only module that imports rerun).
+
+Layout (timeline ``sim_time`` in seconds), as DESIGN.md specifies:
+
+- ``fluid/particles``   Points3D of every particle (in particle-id order), coloured by speed,
+                        radii = particle radius
+- ``colliders/<name>``  static geometry of each collider (primitives or the OBJ mesh);
+                        kinematic ones get a Transform3D per frame
+- ``bodies/<name>``     Transform3D per frame of each dynamic body, its geometry beneath
+- ``stats/<name>``      Scalars per frame: density_error, max_speed, dt, kinetic_energy,
+                        escaped, and force/<body> per body
+
+This is the report's precompute-then-play-back (sec. 3.6): simulate the whole duration first,
+then watch it smoothly with ``sph-bullet play``.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import rerun as rr
+
+
+def speed_colors(speed: np.ndarray, vmax: float) -> np.ndarray:
+    """Deep blue (still) to white (fast), uint8 RGB."""
+    t = np.clip(speed / max(vmax, 1e-9), 0.0, 1.0)[:, None]
+    lo = np.array([20, 70, 200], float)
+    hi = np.array([235, 245, 255], float)
+    return (lo + (hi - lo) * t).astype(np.uint8)
+
+
+class Recorder:
+    """Writes one ``.rrd`` file. ``frame(sim)`` logs the current state at ``sim.state.t``."""
+
+    def __init__(self, path: str, name: str = "sph_bullet"):
+        d = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(d):
+            raise OSError(f"output directory does not exist: {d}")
+        if not os.access(d, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+            raise OSError(f"cannot write the recording {path}: permission denied")
+        self.path = path
+        self.rec = rr.RecordingStream(application_id="sph_bullet", recording_id=None)
+        self.rec.save(path)
+        self.frames = 0
+        self.vmax = 1.0
+
+    def _shape(self, entity: str, shape, scale: float = 1.0):
+        t = rr.Transform3D(translation=list(shape.position),
+                           quaternion=rr.Quaternion(xyzw=list(shape.orientation)))
+        if shape.kind == "box":
+            self.rec.log(entity, t, rr.Boxes3D(half_sizes=[[d / 2 for d in shape.dims]],
+                                               colors=[[160, 160, 160]]), static=True)
+        elif shape.kind == "sphere":
+            r = shape.dims[0]
+            self.rec.log(entity, t, rr.Ellipsoids3D(half_sizes=[[r, r, r]],
+                                                    colors=[[200, 120, 60]]), static=True)
+        elif shape.kind in ("cylinder", "capsule"):
+            self.rec.log(entity, t, rr.Cylinders3D(lengths=[shape.dims[0]],
+                                                   radii=[shape.dims[1]],
+                                                   colors=[[160, 160, 160]]), static=True)
+        elif shape.kind == "mesh" and shape.mesh and os.path.isfile(shape.mesh):
+            self.rec.log(entity, t, rr.Asset3D(path=shape.mesh), static=True)
+
+    def geometry(self, colliders):
+        """Static geometry of every collider and body (once, at the start)."""
+        for c in colliders.colliders:
+            root = f"bodies/{c.name}" if c.dynamic else f"colliders/{c.name}"
+            if not (c.dynamic or c.kinematic):
+                self.rec.log(root, rr.Transform3D(translation=c.pos.tolist(),
+                                                  quaternion=rr.Quaternion(xyzw=list(c.quat))),
+                             static=True)
+            for k, s in enumerate(c.shapes):
+                self._shape(f"{root}/shape{k}", s)
+
+    def frame(self, sim, dt: float):
+        s = sim.state
+        self.rec.set_time("sim_time", duration=float(s.t))
+        o = s.order_by_id()
+        x = s.x[o]
+        speed = np.linalg.norm(s.v[o], axis=1)
+        vmax = float(speed.max()) if speed.size else 0.0
+        self.vmax = max(self.vmax * 0.98, vmax, 1e-3)
+        self.rec.log("fluid/particles", rr.Points3D(
+            x.astype(np.float32), colors=speed_colors(speed, self.vmax),
+            radii=np.float32(sim.params.radius)))
+        for c in sim.colliders.colliders:
+            if c.dynamic or c.kinematic:
+                root = f"bodies/{c.name}" if c.dynamic else f"colliders/{c.name}"
+                self.rec.log(root, rr.Transform3D(translation=c.pos.tolist(),
+                                                  quaternion=rr.Quaternion(xyzw=list(c.quat))))
+        mean_err, _ = sim.density_error()
+        self.rec.log("stats/density_error", rr.Scalars(mean_err))
+        self.rec.log("stats/max_speed", rr.Scalars(vmax))
+        self.rec.log("stats/dt", rr.Scalars(dt))
+        self.rec.log("stats/kinetic_energy", rr.Scalars(sim.kinetic_energy()))
+        self.rec.log("stats/escaped", rr.Scalars(float(sim.escaped)))
+        for ci, _m in sim.bodies:
+            f = sim.body_force.get(ci)
+            if f is not None:
+                self.rec.log(f"stats/force/{sim.colliders.colliders[ci].name}",
+                             rr.Scalars(float(np.linalg.norm(f))))
+        self.frames += 1
+
+    def close(self):
+        self.rec.flush()
+        try:
+            self.rec.disconnect()
+        except Exception:  # noqa: BLE001 - older SDKs flush on drop
+            pass
+
+
+def read_particles(path: str):
+    """Read a recording back: (times (F,), positions list of (N, 3) arrays) of
+    ``fluid/particles``, in time order."""
+    from rerun.chunk import RrdReader
+
+    chunks = RrdReader(path).store().stream().to_chunks()
+    frames = {}
+    for ch in chunks:
+        if str(ch.entity_path) != "/fluid/particles":
+            continue
+        times, pos = _chunk_positions(ch)
+        for t, p in zip(times, pos):
+            frames[t] = p
+    ts = sorted(frames)
+    return np.array(ts), [frames[t] for t in ts]
+
+
+def summary(path: str) -> dict:
+    """Frames, particle count and time span of a recording, read from the file."""
+    times, pos = read_particles(path)
+    return {"recording": path, "frames": int(len(times)),
+            "particles": int(pos[-1].shape[0]) if pos else 0,
+            "t_start": float(times[0]) if len(times) else 0.0,
+            "t_end": float(times[-1]) if len(times) else 0.0}
+
+
+def play(path: str):
+    """Open the recording in the Rerun viewer."""
+    import subprocess
+    import sys
+    return subprocess.call([sys.executable, "-m", "rerun", path])
+
+
+def _chunk_positions(ch):
+    rb = ch.to_record_batch()
+    names = rb.schema.names
+    tcol = [n for n in names if n.endswith("sim_time")][0]
+    pcol = [n for n in names if "Points3D:positions" in n or n.endswith("positions")][0]
+    times = rb.column(tcol).to_pylist()
+    times = [t.total_seconds() if hasattr(t, "total_seconds") else t / 1e9 for t in times]
+    out = []
+    for row in rb.column(pcol).to_pylist():
+        out.append(np.array(row, dtype=np.float64).reshape(-1, 3))
+    return times, out

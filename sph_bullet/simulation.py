@@ -1,0 +1,271 @@
+"""A fluid in a PyBullet world: colliders, two-way coupled bodies, and the step recipe.
+
+``Simulation.step()``:
+
+1. colliders: read kinematic and dynamic poses; query distances, normals, velocities (walls);
+2. contacts: move particles out of colliders and reflect their velocity (restitution);
+3. fluid: neighbours, density, pressure, forces, integration (``FluidSolver``);
+4. coupling: the fluid's pressure and contact impulses on each dynamic body go to PyBullet
+   (``applyExternalForce``/``applyExternalTorque``, world frame) and PyBullet steps them;
+5. guard: escapes from the domain are counted; a non-finite value stops the run.
+
+Build one from a scene file (``Simulation.from_scene``) or in Python around your own PyBullet
+client (``Simulation(params, blocks, client=cid)``), then ``step()`` in your own loop.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+
+from .colliders import ColliderSet
+from .config import BodyConfig, ColliderConfig, SceneConfig, load_scene
+from .contacts import resolve_contacts
+from .forces import wall_pressure_force
+from .params import ConfigError, FluidParams
+from .solver import FluidSolver
+from .state import FluidState, sample_block
+from .timers import PhaseTimer
+from .walls import WallData
+
+
+class SimulationError(RuntimeError):
+    """A failure during the run (non-finite state, runaway speed, overflow)."""
+
+
+def shape_volume(shape) -> float:
+    k, d = shape.kind, shape.dims
+    if k == "box":
+        return float(d[0] * d[1] * d[2])
+    if k == "sphere":
+        return 4.0 / 3.0 * math.pi * d[0] ** 3
+    if k == "cylinder":
+        return math.pi * d[1] ** 2 * d[0]
+    if k == "capsule":
+        return math.pi * d[1] ** 2 * d[0] + 4.0 / 3.0 * math.pi * d[1] ** 3
+    raise ConfigError(f"cannot compute the volume of a {k} shape; use box, sphere or cylinder "
+                      f"collision shapes for bodies")
+
+
+class Simulation:
+    """Fluid + PyBullet colliders + dynamic bodies.
+
+    params     FluidParams
+    blocks     list of (min, max[, velocity]) boxes of fluid
+    client     a PyBullet client id to attach to (None: connect DIRECT and own it)
+    gravity    (3,) m/s^2; applied to PyBullet only when the simulation owns the client
+    domain     (min, max): a particle outside counts as escaped
+    """
+
+    def __init__(self, params: FluidParams, blocks, client: int | None = None,
+                 gravity=(0.0, 0.0, -9.81), domain=None, collider_resolution: float = 0.0,
+                 name: str = "fluid"):
+        self.params = params
+        self.name = name
+        self.owns_client = client is None
+        self.client = pb.connect(pb.DIRECT) if client is None else client
+        if self.owns_client:
+            pb.setGravity(*gravity, physicsClientId=self.client)
+        self.gravity = np.asarray(gravity, dtype=np.float64)
+        xs, vs = [], []
+        for b in blocks:
+            lo, hi = b[0], b[1]
+            vel = b[2] if len(b) > 2 else (0.0, 0.0, 0.0)
+            x = sample_block(lo, hi, params.spacing)
+            xs.append(x)
+            vs.append(np.broadcast_to(np.asarray(vel, float), x.shape))
+        x = np.concatenate(xs) if xs else np.zeros((0, 3))
+        v = np.concatenate(vs) if vs else np.zeros((0, 3))
+        # m = rho0 V_fluid / n (report sec. 3.1); each lattice particle fills spacing^3
+        mass = params.rest_density * params.spacing ** 3
+        self.state = FluidState.from_positions(x, mass, params.rest_density, v=v)
+        self.n0 = self.state.n
+        self.mass0 = mass * self.n0
+        self.timer = PhaseTimer()
+        self.colliders = ColliderSet(self.client, params.radius, params.h,
+                                     collider_resolution or None)
+        self.walls = WallData(0, self.state.n)
+        self.fluid = FluidSolver(params, self.state, gravity, self.walls, self.timer)
+        lo = np.asarray(domain[0] if domain else (-np.inf,) * 3, float)
+        hi = np.asarray(domain[1] if domain else (np.inf,) * 3, float)
+        self.domain = (lo, hi)
+        self.escaped = 0
+        self.motions: dict[int, tuple] = {}
+        self.bodies: list = []  # (collider index, mass)
+        self.body_force = {}
+        self._impulse = np.zeros_like(self.state.x)
+        self.contacts = 0
+        self.max_density_error = 0.0
+
+    # -- building -------------------------------------------------------------------------
+    @classmethod
+    def from_scene(cls, scene: SceneConfig | str, client: int | None = None) -> "Simulation":
+        if isinstance(scene, str):
+            scene = load_scene(scene)
+        sim = cls(scene.fluid, [(b.min, b.max, b.velocity) for b in scene.blocks], client,
+                  scene.gravity, (scene.domain_min, scene.domain_max),
+                  scene.collider_resolution, scene.name)
+        sim.scene = scene
+        for k, c in enumerate(scene.colliders):
+            sim.add_collider_config(c, f"collider[{k}]")
+        for k, b in enumerate(scene.bodies):
+            sim.add_body_config(b, f"body[{k}]")
+        return sim
+
+    def _resize_walls(self):
+        self.walls.d = np.ascontiguousarray(np.resize(self.walls.d, (len(self.colliders),
+                                                                     self.state.n)))
+        self.walls.d[:] = 1e30
+        self.walls.n = np.zeros((len(self.colliders), self.state.n, 3))
+        self.walls.v = np.zeros((len(self.colliders), self.state.n, 3))
+
+    def add_collider(self, urdf: str, **kw):
+        """Load a static or kinematic collider from a URDF (see ``ColliderSet.load``)."""
+        c = self.colliders.load(urdf, **kw)
+        self._resize_walls()
+        return c
+
+    def add_collider_config(self, c: ColliderConfig, where="collider"):
+        col = self.add_collider(c.urdf, name=c.name or None, position=c.position,
+                                orientation=c.orientation, scale=c.scale,
+                                restitution=c.restitution, friction=c.friction,
+                                penetration_only=c.penetration_only, kinematic=c.kinematic,
+                                mode=c.mode, where=where)
+        if c.motion is not None and c.motion.amplitude > 0:
+            self.motions[len(self.colliders) - 1] = (np.array(c.position, float), c.motion,
+                                                     col.quat)
+        return col
+
+    def add_body_config(self, b: BodyConfig, where="body"):
+        return self.add_body(b.urdf, name=b.name or None, position=b.position,
+                             orientation=b.orientation, scale=b.scale, density=b.density,
+                             velocity=b.velocity, angular_velocity=b.angular_velocity,
+                             restitution=b.restitution, friction=b.friction, where=where)
+
+    def add_body(self, urdf: str, name=None, position=(0, 0, 0), orientation=(0, 0, 0),
+                 scale=1.0, density=500.0, velocity=(0, 0, 0), angular_velocity=(0, 0, 0),
+                 restitution=0.0, friction=0.0, where="body"):
+        """A dynamic rigid body, two-way coupled: mass = density x collision volume."""
+        from .colliders import check_urdf
+        check_urdf(urdf, where)
+        if not density > 0:
+            raise ConfigError(f"{where}.density: must be positive, got {density}")
+        if len(orientation) == 3:
+            orientation = pb.getQuaternionFromEuler(orientation)
+        body = pb.loadURDF(urdf, list(position), list(orientation), globalScaling=scale,
+                           flags=pb.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=self.client)
+        col = self.colliders.add_body(body, urdf, name, scale, restitution, friction,
+                                      mode="cached", dynamic=True)
+        vol = sum(shape_volume(s) for s in col.shapes)
+        mass = density * vol
+        # inertia of the collision shape at this density (box/sphere/cylinder formulas)
+        s = col.shapes[0]
+        if s.kind == "box":
+            a, b_, c = s.dims
+            inertia = [mass / 12 * (b_ * b_ + c * c), mass / 12 * (a * a + c * c),
+                       mass / 12 * (a * a + b_ * b_)]
+        elif s.kind == "sphere":
+            inertia = [0.4 * mass * s.dims[0] ** 2] * 3
+        else:
+            r, L = s.dims[1], s.dims[0]
+            inertia = [mass * (3 * r * r + L * L) / 12] * 2 + [0.5 * mass * r * r]
+        pb.changeDynamics(body, -1, mass=mass, localInertiaDiagonal=inertia, linearDamping=0.0,
+                          angularDamping=0.0, physicsClientId=self.client)
+        pb.resetBaseVelocity(body, list(velocity), list(angular_velocity),
+                             physicsClientId=self.client)
+        self.bodies.append((len(self.colliders) - 1, mass))
+        self._resize_walls()
+        return col
+
+    # -- stepping -------------------------------------------------------------------------
+    def _move_kinematic(self, t: float):
+        for ci, (x0, m, q) in self.motions.items():
+            c = self.colliders.colliders[ci]
+            ax = np.asarray(m.axis, float)
+            ax = ax / (np.linalg.norm(ax) or 1.0)
+            pos = x0 + m.amplitude * math.sin(2 * math.pi * m.frequency * t) * ax
+            pb.resetBasePositionAndOrientation(c.body, pos.tolist(), q,
+                                               physicsClientId=self.client)
+
+    def step(self, remaining: float = math.inf) -> float:
+        """One step (several substeps when a fixed dt exceeds the stable bound); returns the
+        simulated time advanced."""
+        dt, n = self.fluid.plan(remaining)
+        for _ in range(n):
+            self._substep(dt)
+        return dt * n
+
+    def _substep(self, dt: float):
+        s, t = self.state, self.timer
+        with t("walls"):
+            if self.motions:
+                self._move_kinematic(s.t + dt)
+            self.colliders.update_poses(dt)
+            if len(self.colliders):
+                self.colliders.query(s.x, self.walls)
+        if len(self.colliders):
+            with t("collisions"):
+                self.contacts = 0
+                for ci, c in enumerate(self.colliders.colliders):
+                    self.contacts += resolve_contacts(
+                        s.x, s.v, self.walls.d, self.walls.n, self.walls.v, ci,
+                        self.params.radius, c.restitution, c.friction, c.penetration_only, dt,
+                        s.mass, self._impulse)
+                    if c.dynamic:
+                        self.body_force[ci] = self._impulse.sum(axis=0) / dt
+        self.fluid.step(dt)
+        if self.bodies:
+            with t("coupling"):
+                self._couple(dt)
+        self._guard()
+
+    def _couple(self, dt: float):
+        """Pressure (and contact) forces of the fluid on each dynamic body, then step them."""
+        s, P = self.state, self.params
+        out = np.zeros(6)
+        seed = P.preset == "seed"
+        coef_p = s.p
+        if P.preset == "dfsph":
+            coef_p = self.fluid.pressure.k_acc * s.rho ** 2 / (2.0 * P.rest_density)
+        for ci, _m in self.bodies:
+            c = self.colliders.colliders[ci]
+            wall_pressure_force(s.x, coef_p, s.rho, s.mass, P.h, P.rest_density, seed,
+                                self.walls.d, self.walls.n, self.fluid.dphi, ci, c.pos, out)
+            f = out[:3] + self.body_force.get(ci, np.zeros(3))
+            self.body_force[ci] = f
+            pb.applyExternalForce(c.body, -1, f.tolist(), c.pos.tolist(), pb.WORLD_FRAME,
+                                  physicsClientId=self.client)
+            pb.applyExternalTorque(c.body, -1, out[3:].tolist(), pb.WORLD_FRAME,
+                                   physicsClientId=self.client)
+        pb.setTimeStep(dt, physicsClientId=self.client)
+        pb.stepSimulation(physicsClientId=self.client)
+
+    def _guard(self):
+        s = self.state
+        lo, hi = self.domain
+        out = np.any((s.x < lo) | (s.x > hi), axis=1)
+        self.escaped = int(out.sum())
+        if not (np.isfinite(s.x).all() and np.isfinite(s.v).all()):
+            bad = np.flatnonzero(~(np.isfinite(s.x).all(1) & np.isfinite(s.v).all(1)))[0]
+            raise SimulationError(f"step {s.steps}: particle {int(s.ids[bad])} has a "
+                                  f"non-finite position or velocity at t = {s.t:.4g} s")
+
+    def run(self, duration: float, callback=None):
+        """Advance ``duration`` seconds; ``callback(sim)`` after every step."""
+        end = self.state.t + duration
+        while self.state.t < end - 1e-12:
+            self.step(end - self.state.t)
+            if callback:
+                callback(self)
+
+    # -- diagnostics ----------------------------------------------------------------------
+    def density_error(self):
+        return self.fluid.density_error()
+
+    def kinetic_energy(self) -> float:
+        return float(0.5 * self.state.mass * np.einsum("ij,ij->", self.state.v, self.state.v))
+
+    def close(self):
+        if self.owns_client:
+            pb.disconnect(self.client)
