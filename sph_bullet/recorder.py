@@ -147,8 +147,11 @@ def _chunk_positions(ch):
     names = rb.schema.names
     tcol = [n for n in names if n.endswith("sim_time")][0]
     pcol = [n for n in names if "Points3D:positions" in n or n.endswith("positions")][0]
-    times = rb.column(tcol).to_pylist()
-    times = [t.total_seconds() if hasattr(t, "total_seconds") else t / 1e9 for t in times]
+    import pyarrow as pa
+    col = rb.column(tcol)
+    if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
+        col = col.cast(pa.int64())
+    times = [t / 1e9 for t in col.to_pylist()]  # nanoseconds -> seconds
     out = []
     for row in rb.column(pcol).to_pylist():
         out.append(np.array(row, dtype=np.float64).reshape(-1, 3))

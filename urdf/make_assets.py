@@ -5,6 +5,7 @@ in one place. Units: metres, z up. Static bodies have mass 0 (PyBullet treats th
 
 - ``box_tank.urdf``      open-top tank, inner 1.0 x 1.0 x 0.8 m, walls 0.1 m thick (the
                          report's "box scene"); inner floor at z = 0, inner x, y in [0, 1]
+- ``closed_tank.urdf``   the same tank 1 m high with a lid (stress tests: nothing can leave)
 - ``peer_tank.urdf``     open-top tank, inner 4 x 1.5 x 3 m (SPlisHSPlasH DamBreakModel)
 - ``dam_tank.urdf``      a narrow tank for the Martin & Moyce dam break, inner 0.6 x 0.12 x 0.3 m
 - ``pool.urdf``          swimming pool with a shallow end and steps, a concave triangle mesh
@@ -44,6 +45,14 @@ def tank(name, lx, ly, lz, t=0.1):
     parts += box_visual_collision((lx, t, lz), (lx / 2, -t / 2, lz / 2))
     parts += box_visual_collision((lx, t, lz), (lx / 2, ly + t / 2, lz / 2))
     return urdf(name, parts)
+
+
+def closed_tank(name, lx, ly, lz, t=0.1):
+    """A tank with a lid: nothing leaves it except by tunnelling (stress tests)."""
+    body = tank(name, lx, ly, lz, t).split('<link name="base">')[1].split("  </link>")[0]
+    body = body.split("</inertial>\n", 1)[1]
+    body += box_visual_collision((lx + 2 * t, ly + 2 * t, t), (lx / 2, ly / 2, lz + t / 2))
+    return urdf(name, body)
 
 
 def write_obj(path, verts, faces):
@@ -108,6 +117,7 @@ def main():
     os.makedirs(os.path.join(HERE, "meshes"), exist_ok=True)
     files = {
         "box_tank.urdf": tank("box_tank", 1.0, 1.0, 0.8),
+        "closed_tank.urdf": closed_tank("closed_tank", 1.0, 1.0, 1.0),
         "peer_tank.urdf": tank("peer_tank", 4.0, 1.5, 3.0, t=0.2),
         "dam_tank.urdf": tank("dam_tank", 0.6, 0.12, 0.3, t=0.05),
         "cylinder.urdf": urdf("cylinder", "    <collision><geometry><cylinder radius=\"0.08\" "

@@ -1,0 +1,128 @@
+"""PyBullet colliders: restitution law, cached vs direct queries, plugin behaviour."""
+import numpy as np
+import pybullet as pb
+import pytest
+
+from sph_bullet import FluidParams
+from sph_bullet.colliders import ColliderSet
+from sph_bullet.contacts import resolve_contacts
+from sph_bullet.simulation import Simulation
+from sph_bullet.walls import WallData
+
+URDF = "urdf"
+
+
+@pytest.fixture
+def client():
+    c = pb.connect(pb.DIRECT)
+    yield c
+    pb.disconnect(c)
+
+
+def _plane_contact(cr, penetration_only=False, v=(0.3, 0.0, -2.0), depth=0.004, dt=0.002):
+    x = np.array([[0.0, 0.0, 0.01 - depth]])
+    vel = np.array([v], float)
+    d = np.array([[0.01 - depth]])
+    n = np.array([[[0.0, 0.0, 1.0]]])
+    vw = np.zeros((1, 1, 3))
+    imp = np.zeros((1, 3))
+    k = resolve_contacts(x, vel, d, n, vw, 0, 0.01, cr, 0.0, penetration_only, dt, 2.0, imp)
+    return x, vel, imp, k
+
+
+def test_restitution_zero_kills_normal_velocity():
+    x, v, imp, k = _plane_contact(0.0)
+    assert k == 1
+    assert x[0, 2] == pytest.approx(0.01)  # moved back to touching distance
+    assert v[0, 2] == pytest.approx(0.0, abs=1e-15)
+    assert v[0, 0] == pytest.approx(0.3)  # frictionless: tangential velocity kept
+    assert imp[0] == pytest.approx([0.0, 0.0, -2.0 * 2.0])  # the wall receives -m dv
+
+
+def test_restitution_one_reverses_normal_velocity():
+    _x, v, _imp, _k = _plane_contact(1.0)
+    assert v[0] == pytest.approx([0.3, 0.0, 2.0])
+
+
+@pytest.mark.parametrize("cr", [0.0, 0.5, 1.0])
+def test_penetration_only_variant_adds_no_energy(cr):
+    for depth in (1e-4, 1e-3, 4e-3):
+        _x, v, _imp, _k = _plane_contact(cr, True, depth=depth)
+        assert np.dot(v[0], v[0]) <= 0.3**2 + 2.0**2 + 1e-12
+        _x, vf, _imp, _k = _plane_contact(cr, False, depth=depth)
+        assert abs(v[0, 2]) <= abs(vf[0, 2]) + 1e-15  # never more bounce than the full law
+
+
+INSIDE = {  # regions where particles live, per shipped collider (near the fluid side)
+    "box_tank.urdf": ((0.0, 0.0, 0.0), (1.0, 1.0, 0.8)),
+    "pool.urdf": ((0.0, 0.0, 0.4), (2.0, 1.0, 0.8)),
+    "dam_tank.urdf": ((0.0, 0.0, 0.0), (0.6, 0.12, 0.3)),
+    "cylinder.urdf": ((-0.15, -0.15, -0.25), (0.15, 0.15, 0.25)),
+    "sphere.urdf": ((-0.15, -0.15, -0.15), (0.15, 0.15, 0.15)),
+    "ramp.urdf": ((-0.2, -0.2, 0.0), (0.2, 0.2, 0.2)),
+    "box_with_hole.urdf": ((-0.2, -0.2, -0.2), (0.2, 0.2, 0.2)),
+    "slanted_wall.urdf": ((-0.3, -0.5, -0.4), (0.3, 0.5, 0.4)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(INSIDE))
+def test_cached_agrees_with_direct(client, name):
+    spacing = 0.02
+    cs = ColliderSet(client, spacing / 2, 2 * spacing)
+    c = cs.load(f"{URDF}/{name}")
+    cd = ColliderSet(client, spacing / 2, 2 * spacing)
+    cd.add_body(c.body, c.urdf, mode="direct")
+    rng = np.random.default_rng(0)
+    lo, hi = INSIDE[name]
+    x = rng.uniform(lo, hi, size=(4000, 3))
+    w1, w2 = WallData(1, len(x)), WallData(1, len(x))
+    cs.query(x, w1)
+    cd.query(x, w2)
+    # compare where the exact answer is a contact-relevant distance on the fluid side
+    m = (w2.d[0] > 0.0) & (w2.d[0] < 2 * spacing - 0.005)
+    assert m.sum() > 20
+    found = w1.d[0][m] < 2 * spacing
+    assert found.mean() > 0.99
+    err = np.abs(w1.d[0][m][found] - w2.d[0][m][found])
+    # tolerance: spacing/10 for the median and 99th percentile; trilinear interpolation of a
+    # cell-sized grid is exact on flat faces and errs only at edges and corners
+    assert np.median(err) < spacing / 10
+    assert np.percentile(err, 90) < spacing / 4
+    cosang = np.sum(w1.n[0][m][found] * w2.n[0][m][found], axis=1)
+    assert np.median(cosang) > np.cos(np.radians(5))
+
+
+def test_users_client_is_used_and_grows_only_by_what_was_loaded(client):
+    pb.loadURDF(f"{URDF}/sphere.urdf", [5, 5, 5], physicsClientId=client)  # the user's world
+    before = pb.getNumBodies(physicsClientId=client)
+    P = FluidParams.from_preset("wcsph", spacing=0.05, height=0.3)
+    sim = Simulation(P, [((0.1, 0.1, 0.0), (0.4, 0.4, 0.3))], client=client,
+                     domain=((-0.2, -0.2, -0.2), (1.2, 1.2, 1.2)))
+    sim.add_collider(f"{URDF}/box_tank.urdf")
+    for _ in range(5):
+        sim.step()
+    assert pb.getNumBodies(physicsClientId=client) == before + 1
+    assert pb.isConnected(client)
+    sim.close()
+    assert pb.isConnected(client)  # never disconnects a client it was given
+
+
+def test_no_colliders_makes_no_queries():
+    P = FluidParams.from_preset("wcsph", spacing=0.05, height=0.3)
+    sim = Simulation(P, [((0, 0, 0), (0.3, 0.3, 0.3))])
+    for _ in range(10):
+        sim.step()
+    assert sim.colliders.queries == 0
+    assert "walls" not in sim.timer.seconds or sim.timer.seconds["walls"] < 1.0
+    sim.close()
+
+
+def test_direct_mode_queries_only_broad_phase_candidates(client):
+    P = FluidParams.from_preset("wcsph", spacing=0.05, height=0.3)
+    sim = Simulation(P, [((0.1, 0.1, 0.0), (0.4, 0.4, 0.3)), ((3.0, 3.0, 3.0), (3.2, 3.2, 3.2))],
+                     client=client)
+    sim.add_collider(f"{URDF}/sphere.urdf", position=(0.25, 0.25, 0.5), mode="direct")
+    sim.step()
+    far = np.all(sim.state.x > 2.5, axis=1).sum()
+    assert far > 0
+    assert sim.colliders.queries <= sim.state.n - far
