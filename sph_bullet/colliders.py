@@ -263,7 +263,12 @@ class ColliderSet:
                             for z in (lo[2], hi[2])])
         local = (corners - c.pos) @ c.rot
         llo, lhi = local.min(axis=0), local.max(axis=0)
-        cell = self.resolution
+        # the grid must resolve the thinnest part (a wall thinner than two cells would lose its
+        # inside and let particles through): at most half the smallest primitive dimension
+        feats = [min(sh.dims[:3]) * c.scale for sh in c.shapes if sh.kind == "box"]
+        feats += [2 * sh.dims[0] * c.scale for sh in c.shapes if sh.kind == "sphere"]
+        feats += [2 * sh.dims[1] * c.scale for sh in c.shapes if sh.kind in ("cylinder", "capsule")]
+        cell = min([self.resolution] + [0.5 * f for f in feats if f > 0])
         dims = np.maximum(np.ceil((lhi - llo) / cell).astype(int) + 1, 2)
         if int(np.prod(dims)) > 8_000_000:
             cell = float(((lhi - llo).prod() / 8_000_000) ** (1 / 3))

@@ -1,0 +1,37 @@
+"""Validation cases (issue 5). Mass is exact; hydrostatic and dam break are held to the
+issue's tolerances in the slow suite (``pytest -m slow``)."""
+import pytest
+
+from sph_bullet.validate import dam_break, hydrostatic, mass, read_csv
+
+
+@pytest.mark.parametrize("preset", ["seed", "wcsph", "dfsph"])
+def test_mass_and_count_exactly_conserved(preset):
+    r = mass(preset, duration=0.15)
+    assert r["passed"] and r["value"] == 0.0 and r["escaped"] == 0
+
+
+def test_reference_data_is_the_experiment():
+    head, ref = read_csv("martin_moyce_1952_square_n2_1_surge_front.csv")
+    assert head[:2] == ["T", "Z"] and ref.shape[0] == 20 and ref[0, 1] == pytest.approx(1.11)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset,tol_p,tol_rho", [("wcsph", 0.02, 0.01), ("dfsph", 0.02, 0.002)])
+def test_hydrostatic(preset, tol_p, tol_rho):
+    r = hydrostatic(preset)
+    assert r["mean_density_error"] < tol_rho
+    assert r["value"] < tol_p
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
+def test_dam_break_front(preset):
+    r = dam_break(preset)
+    assert r["value"] <= 0.2
+
+
+@pytest.mark.slow
+def test_seed_dam_break_stays_stable():
+    r = dam_break("seed")
+    assert r["value"] < 5.0 and r["particles"] > 0
