@@ -113,7 +113,7 @@ def test_no_colliders_makes_no_queries():
     for _ in range(10):
         sim.step()
     assert sim.colliders.queries == 0
-    assert "walls" not in sim.timer.seconds or sim.timer.seconds["walls"] < 1.0
+    assert sim.colliders.candidates == 0 and len(sim.colliders) == 0
     sim.close()
 
 
