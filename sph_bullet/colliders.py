@@ -38,8 +38,10 @@ import numpy as np
 import pybullet as pb
 
 from .params import ConfigError
-from .walls import FAR, WallData, broad_phase, lookup_grid
+from .kernels import cubic, poly6, wall_tables, wendland
+from .walls import FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, sph_distance
 
+GRID_VERSION = 4  # bump when the cached grid contents change
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
 
@@ -108,6 +110,7 @@ class Collider:
     origin: np.ndarray | None = None
     cell: float = 0.0
     dist: np.ndarray | None = None
+    sdist: np.ndarray | None = None
     normal: np.ndarray | None = None
     band: float = 0.0
     # pose and velocity
@@ -150,14 +153,19 @@ class ColliderSet:
     client     PyBullet client id (used as given; never connected, reset or stepped here)
     radius     particle radius r (contact distance)
     support    kernel support h (walls act on density and pressure within h)
-    resolution grid cell of the cached mode, m (default: the particle spacing)
+    resolution grid cell of the cached mode, m (default: the particle radius, half the
+               spacing; a concave edge's distance is off by up to a quarter cell)
+    kernel     density kernel of the fluid ("cubic", "wendland", "poly6"): the volume maps of
+               edges and corners (``walls.sph_distance``) integrate it
     """
 
-    def __init__(self, client: int, radius: float, support: float, resolution: float | None = None):
+    def __init__(self, client: int, radius: float, support: float, resolution: float | None = None,
+                 kernel: str = "cubic"):
         self.client = client
         self.radius = float(radius)
         self.support = float(support)
-        self.resolution = float(resolution or 2.0 * radius)
+        self.resolution = float(resolution or radius)
+        self.kernel = kernel
         self.colliders: list[Collider] = []
         self.queries = 0  # getClosestPoints calls made, all modes
         self.candidates = 0  # particles that passed the broad phase, last query
@@ -252,7 +260,8 @@ class ColliderSet:
                         h.update(f.read())
         else:
             h.update(repr([(s.kind, s.dims, s.position, s.orientation) for s in c.shapes]).encode())
-        h.update(repr((c.scale, round(self.resolution, 9), round(self.support, 9), 2)).encode())
+        h.update(repr((c.scale, round(self.resolution, 9), round(self.support, 9), self.kernel,
+                       round(2.0 * self.radius, 9), GRID_VERSION)).encode())
         return h.hexdigest()[:24]
 
     def _build_grid(self, c: Collider):
@@ -265,9 +274,10 @@ class ColliderSet:
         llo, lhi = local.min(axis=0), local.max(axis=0)
         # the grid must resolve the thinnest part (a wall thinner than two cells would lose its
         # inside and let particles through): at most half the smallest primitive dimension
-        feats = [min(sh.dims[:3]) * c.scale for sh in c.shapes if sh.kind == "box"]
-        feats += [2 * sh.dims[0] * c.scale for sh in c.shapes if sh.kind == "sphere"]
-        feats += [2 * sh.dims[1] * c.scale for sh in c.shapes if sh.kind in ("cylinder", "capsule")]
+        # (PyBullet reports the primitives' dimensions already scaled by globalScaling)
+        feats = [min(sh.dims[:3]) for sh in c.shapes if sh.kind == "box"]
+        feats += [2 * sh.dims[0] for sh in c.shapes if sh.kind == "sphere"]
+        feats += [2 * sh.dims[1] for sh in c.shapes if sh.kind in ("cylinder", "capsule")]
         cell = min([self.resolution] + [0.5 * f for f in feats if f > 0])
         dims = np.maximum(np.ceil((lhi - llo) / cell).astype(int) + 1, 2)
         if int(np.prod(dims)) > 8_000_000:
@@ -282,29 +292,65 @@ class ColliderSet:
                 z = np.load(path)
                 if tuple(z["dist"].shape) == tuple(dims):
                     c.dist = np.ascontiguousarray(z["dist"])
+                    c.sdist = np.ascontiguousarray(z["sdist"])
                     c.normal = np.ascontiguousarray(z["normal"])
                     return
             except (OSError, ValueError, KeyError):
                 pass  # corrupt cache entry: rebuild it
-        dist = np.full(tuple(dims), band)
-        normal = np.zeros(tuple(dims) + (3,))
-        gx = [llo[k] + cell * np.arange(dims[k]) for k in range(3)]
-        for i, x in enumerate(gx[0]):
-            for j, y in enumerate(gx[1]):
-                for k, z in enumerate(gx[2]):
-                    pw = c.pos + c.rot @ np.array([x, y, z])
-                    r = self._closest(c, pw, 1e-3, band)
-                    if r is not None:
-                        dist[i, j, k] = min(r[0], band)
-                        normal[i, j, k] = c.rot.T @ np.asarray(r[1])
+        dist, normal = self._sample_grid(c, llo, cell, dims, band)
         c.dist, c.normal = dist, normal
+        c.sdist = self._sph_distance(c, dist)
         try:
             os.makedirs(CACHE_DIR, exist_ok=True)
             tmp = path + f".{os.getpid()}.tmp.npz"
-            np.savez_compressed(tmp, dist=dist, normal=normal)
+            np.savez_compressed(tmp, dist=dist, sdist=c.sdist, normal=normal)
             os.replace(tmp, path)
         except OSError:
             pass  # a read-only cache only costs the rebuild next time
+
+    def _sample_grid(self, c: Collider, llo, cell: float, dims, band: float):
+        """``getClosestPoints`` at the grid nodes (body frame). Coarse to fine: a pass at 4x the
+        cell first; a fine node is queried only where the coarse distance says the surface may
+        be within ``band`` (the rest keep the coarse value, whose sign is what matters)."""
+        dims = np.asarray(dims)
+
+        def query(points):
+            d = np.full(len(points), band)
+            nrm = np.zeros((len(points), 3))
+            for k, p in enumerate(points):  # once per grid node, then cached on disk
+                r = self._closest(c, c.pos + c.rot @ p, 1e-3, band + 8.0 * cell)
+                if r is not None:
+                    d[k] = r[0]
+                    nrm[k] = c.rot.T @ np.asarray(r[1])
+            return d, nrm
+
+        axes = [llo[k] + cell * np.arange(dims[k]) for k in range(3)]
+        cdims = (dims - 1) // 4 + 2
+        caxes = [llo[k] + 4 * cell * np.arange(cdims[k]) for k in range(3)]
+        cp = np.stack(np.meshgrid(*caxes, indexing="ij"), axis=-1).reshape(-1, 3)
+        cd, _ = query(cp)
+        cd = cd.reshape(tuple(cdims))
+        # coarse distance at every fine node (trilinear), and the nodes near the surface
+        fine = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        approx = _trilinear_grid(cd, (fine - llo) / (4 * cell))
+        near = np.abs(approx) < band + 4.0 * cell * math.sqrt(3.0)
+        dist = np.minimum(approx, band)
+        normal = np.zeros((len(fine), 3))
+        d_near, n_near = query(fine[near])
+        dist[near] = np.minimum(d_near, band)
+        normal[near] = n_near
+        return dist.reshape(tuple(dims)), normal.reshape(tuple(dims) + (3,))
+
+    def _sph_distance(self, c: Collider, dist: np.ndarray) -> np.ndarray:
+        """Equivalent-plane distances for the SPH wall terms (``walls.sph_distance``); a mesh
+        has no inside (two-sided triangles), so it keeps the nearest-face distance."""
+        if any(s.kind not in ("box", "sphere", "cylinder", "capsule") for s in c.shapes):
+            return dist.copy()
+        h = self.support
+        w = {"cubic": lambda r: cubic(r, h), "wendland": lambda r: wendland(r, h),
+             "poly6": lambda r: poly6(r * r, h)}[self.kernel]
+        phi, _ = wall_tables(h, self.kernel, 2.0 * self.radius)
+        return sph_distance(dist, c.cell, h, w, phi)
 
     # -- per step -------------------------------------------------------------------------
     def update_poses(self, dt: float):
@@ -325,8 +371,8 @@ class ColliderSet:
                 c._aabb = (lo, hi)
             if c.mode == "cached":
                 lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
-                            c.dist, c.normal, min(c.band, self.support), walls.d[ci],
-                            walls.n[ci], walls.v[ci], self._cand)
+                            c.dist, c.sdist, c.normal, min(c.band, self.support), walls.d[ci],
+                            walls.ds[ci], walls.n[ci], walls.g[ci], walls.v[ci], self._cand)
                 total += int(self._cand[0])
             else:
                 total += self._query_direct(ci, c, x, walls, lo, hi)
@@ -338,6 +384,7 @@ class ColliderSet:
             self._mask = np.zeros(x.shape[0], np.bool_)
         n = broad_phase(x, lo, hi, self._mask)
         walls.d[ci].fill(FAR)
+        walls.ds[ci].fill(FAR)
         idx = np.flatnonzero(self._mask)
         for i in idx:  # PyBullet has no batched closest-point call; this is the reference mode
             r = self._closest(c, x[i], self.radius, self.support)
@@ -346,7 +393,9 @@ class ColliderSet:
             d, nrm = r
             nrm = np.asarray(nrm)
             walls.d[ci, i] = d
+            walls.ds[ci, i] = d
             walls.n[ci, i] = nrm
+            walls.g[ci, i] = nrm
             s = x[i] - d * nrm - c.pos
             walls.v[ci, i] = c.lin_vel + np.cross(c.ang_vel, s)
         return n

@@ -20,7 +20,7 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def resolve_contacts(x, v, wall_d, wall_n, wall_v, c, radius, restitution, friction,
+def resolve_contacts(x, v, wall_d, wall_ds, wall_n, wall_v, c, radius, restitution, friction,
                      penetration_only, dt, m, impulse):
     """Resolve contacts with collider ``c``; returns the number of particles in contact."""
     count = 0
@@ -39,7 +39,8 @@ def resolve_contacts(x, v, wall_d, wall_n, wall_v, c, radius, restitution, frict
         x[i, 0] += depth * nx
         x[i, 1] += depth * ny
         x[i, 2] += depth * nz
-        wall_d[c, i] = radius
+        wall_d[c, i] = radius  # ds too: the particle moved out by depth
+        wall_ds[c, i] += depth
         ux = v[i, 0] - wall_v[c, i, 0]
         uy = v[i, 1] - wall_v[c, i, 1]
         uz = v[i, 2] - wall_v[c, i, 2]

@@ -4,11 +4,14 @@ SCA; and Bender & Koschier 2017 TVCG), with walls from the distance map (Bender 
 In normalised density ``rho~ = rho / rho0`` and particle volume ``V = m / rho0``, a pressure
 "stiffness" ``k_i`` (m^2/s^2) gives the symmetric acceleration::
 
-    a_i = - sum_j V (k_i + k_j) grad W_ij  -  k_i grad Phi_i,      grad Phi = Phi'(d) n (walls)
+    a_i = - sum_j V (k_i + k_j) grad W_ij  -  2 k_i grad Phi_i,    grad Phi = Phi'(ds) g (walls)
 
-Assuming only ``k_i`` acts (the method's Jacobi-like step), the density change it causes is
-``-dt^2 k_i D_i`` with ``D_i = |sum_j V grad W_ij + grad Phi_i|^2 + sum_j |V grad W_ij|^2``,
-so with ``alpha_i = 1 / D_i``:
+The wall mirrors the particle's own stiffness (``k_b = k_i``, the pressure mirroring of the WCSPH
+walls): a uniform pressure then exerts no net force next to a wall. With a one-sided wall term
+(``k_i grad Phi``) the solve needs twice the pressure at walls (measured: bottom pressure 1.75 x
+rho0 g H in the hydrostatic tank). Assuming only ``k_i`` acts (the method's Jacobi-like step), the
+density change it causes is ``-dt^2 k_i D_i`` with, for ``S = sum_j V grad W_ij``,
+``G = grad Phi_i``, ``D_i = (S + 2G).(S + G) + sum_j |V grad W_ij|^2``; with ``alpha_i = 1/D_i``:
 
 - density solve:    ``k_i = max(rho~*_i - 1, 0) alpha_i / dt^2``,
   ``rho~*_i = rho~_i + dt [sum_j V (v_i - v_j).grad W_ij + (v_i - v_wall).grad Phi_i]``,
@@ -58,14 +61,19 @@ def dfsph_alpha(x, nbr, cnt, vol, h, kind, wall_d, wall_n, dphi, alpha):
             sy += gy
             sz += gz
             sq += gx * gx + gy * gy + gz * gz
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
         for c in range(n_walls):
             d = wall_d[c, i]
             if d < h:
                 s = table_lookup(dphi, d, h)
-                sx += s * wall_n[c, i, 0]
-                sy += s * wall_n[c, i, 1]
-                sz += s * wall_n[c, i, 2]
-        den = sx * sx + sy * sy + sz * sz + sq
+                gx += s * wall_n[c, i, 0]
+                gy += s * wall_n[c, i, 1]
+                gz += s * wall_n[c, i, 2]
+        # mirrored walls (k_b = k_i): D = (S + 2G).(S + G) + sum |V grad W|^2
+        den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
+            + (sz + 2.0 * gz) * (sz + gz) + sq
         alpha[i] = 1.0 / den if den > 1e-9 else 0.0
 
 
@@ -116,7 +124,7 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
-    """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + k_i grad Phi_i]."""
+    """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]."""
     n_walls = wall_d.shape[0]
     for i in prange(x.shape[0]):
         ki = k_in[i]
@@ -144,7 +152,7 @@ def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
             for c in range(n_walls):
                 d = wall_d[c, i]
                 if d < h:
-                    s = ki * table_lookup(dphi, d, h)
+                    s = 2.0 * ki * table_lookup(dphi, d, h)
                     ax += s * wall_n[c, i, 0]
                     ay += s * wall_n[c, i, 1]
                     az += s * wall_n[c, i, 2]
@@ -193,15 +201,15 @@ class DFSPHSolver:
         it = 0
         while True:
             err = dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.rho_n,
-                                  self.alpha, f.walls.d, f.walls.n, f.walls.v, f.dphi, dt,
+                                  self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
                                   density_mode, self.k, self.k_acc)
             if density_mode:
                 self.last_density_error = err
             done = err <= tol and it >= (2 if density_mode else 1)
             if done or it >= P.max_iterations:
                 return it
-            dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.k, f.walls.d,
-                        f.walls.n, f.dphi, dt)
+            dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.k, f.walls.ds,
+                        f.walls.g, f.dphi, dt)
             it += 1
 
     def advance(self, f, dt: float):
@@ -211,9 +219,9 @@ class DFSPHSolver:
         vol = s.mass / P.rest_density
         with t("density"):
             summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
-                              P.rest_density, f.walls.d, f.phi, s.rho)
+                              P.rest_density, f.walls.ds, f.phi, s.rho)
             np.divide(s.rho, P.rest_density, out=self.rho_n)
-            dfsph_alpha(s.x, f.grid.nbr, f.grid.cnt, vol, P.h, kind, f.walls.d, f.walls.n,
+            dfsph_alpha(s.x, f.grid.nbr, f.grid.cnt, vol, P.h, kind, f.walls.ds, f.walls.g,
                         f.dphi, self.alpha)
         self.k_acc[:] = 0.0
         with t("pressure"):
@@ -222,9 +230,10 @@ class DFSPHSolver:
             wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
                          kind, VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
                          P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
-                         f.g, P.rest_density, f.walls.d, f.walls.n, f.dphi, s.a)
+                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a)
         with t("integration"):
             kick_drift(s.x, s.v, s.a, dt, True, False)
+        self.k_acc[:] = 0.0  # the output pressure is the density solve's (see below)
         with t("pressure"):
             self.iterations_density = self._solve(f, dt, True, P.density_tolerance)
         with t("integration"):

@@ -146,37 +146,69 @@ def accurate_dwdr(kind, r, h):
 
 
 # --- wall integrals -----------------------------------------------------------------------
-# For a flat wall at distance d from a particle, the wall's share of the kernel integral is
-#   Phi(d) = integral over the half-space {z > d} of W(|y|) dy
-#          = 2 pi * int_d^h W(r) r (r - d) dr,
-# (Koschier & Bender 2017 density maps reduce to this 1-D function for a planar wall).
-# dPhi/dd = -2 pi * int_d^h W(r) r dr.  Tabulated once per kernel on WALL_TABLE_N points.
+
+# Wall tables.  For a planar wall at distance d behind which the fluid is missing:
+#
+#   continuum (Koschier & Bender 2017 density maps reduce to this 1-D function for a plane):
+#     Phi(d)  = integral over the half-space {z > d} of W(|y|) dy = int_d^h P(z) dz,
+#     P(z)    = 2 pi int_z^h W(r) r dr   (the kernel integrated over a plane at height z),
+#     Phi'(d) = -P(d).
+#
+#   ghost lattice (the default, ``spacing`` given): the fluid's rest lattice continued behind
+#   the wall, as the dummy particles of Adami, Hu & Adams 2012 (J. Comput. Phys. 231:7057),
+#   averaged over the lateral offsets: layers at z_k = d + s/2 + k s, k = 0, 1, ...
+#     Phi(d)  = s sum_k P(z_k),        Phi'(d) = -s sum_k 2 pi W(z_k) z_k.
+#   Measured (tests/test_kernels.py): the continuum Phi(s/2) overshoots what a rest lattice
+#   misses at its first layer by 0.038 (cubic, h = 2 s) and 0.015 (Wendland, h = 3 s), because
+#   a half-full kernel sum is a biased quadrature; the layer sum is exact there, so water at rest
+#   against a wall is at rest density instead of 4% compressed (a 12 kPa kick at 0.15 m depth).
+# Tabulated once per kernel on WALL_TABLE_N points of d in [0, h].
 
 WALL_TABLE_N = 513
 
 
-def _radial_table(w_of_r, h: float):
-    d = np.linspace(0.0, h, WALL_TABLE_N)
-    phi = np.empty_like(d)
-    dphi = np.empty_like(d)
-    for k, dk in enumerate(d):
-        r = np.linspace(dk, h, 2001)
+def _plane_integral(w_of_r, h: float, z: np.ndarray) -> np.ndarray:
+    """P(z) = 2 pi int_z^h W(r) r dr for each z (0 beyond h)."""
+    out = np.zeros_like(z)
+    for k, zk in enumerate(z):
+        if zk >= h:
+            continue
+        r = np.linspace(max(zk, 0.0), h, 2001)
         w = np.array([w_of_r(ri) for ri in r])
-        phi[k] = 2.0 * PI * np.trapezoid(w * r * (r - dk), r)
-        dphi[k] = -2.0 * PI * np.trapezoid(w * r, r)
+        out[k] = 2.0 * PI * np.trapezoid(w * r, r)
+    return out
+
+
+def _radial_table(w_of_r, h: float, spacing: float | None):
+    d = np.linspace(0.0, h, WALL_TABLE_N)
+    if spacing is None:
+        zz = np.linspace(0.0, h, 4 * WALL_TABLE_N - 3)
+        p = _plane_integral(w_of_r, h, zz)
+        # Phi(d) = int_d^h P(z) dz, cumulative trapezoid from the far end
+        seg = 0.5 * (p[1:] + p[:-1]) * np.diff(zz)
+        tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
+        return tail[::4].copy(), -p[::4].copy()
+    n_layers = int(math.ceil(h / spacing)) + 1
+    phi = np.zeros_like(d)
+    dphi = np.zeros_like(d)
+    for k in range(n_layers):
+        z = d + spacing * (0.5 + k)
+        phi += spacing * _plane_integral(w_of_r, h, z)
+        dphi -= spacing * 2.0 * PI * np.array([w_of_r(zi) if zi < h else 0.0 for zi in z]) * z
     return phi, dphi
 
 
-def wall_tables(h: float, density_kernel: str):
+def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
     """Tables ``(phi, dphi)`` over ``d in [0, h]`` for ``density_kernel`` in
-    {"poly6", "cubic", "wendland"}, and ``dphi`` of the pressure kernel ("spiky" for poly6)."""
+    {"poly6", "cubic", "wendland"}, with ``dphi`` of the pressure kernel ("spiky" for poly6).
+    ``spacing``: the ghost-lattice form for that particle spacing; None: the continuum form."""
     if density_kernel == "poly6":
-        phi, _ = _radial_table(lambda r: poly6(r * r, h), h)
-        _, dphi = _radial_table(lambda r: spiky(r, h), h)
+        phi, _ = _radial_table(lambda r: poly6(r * r, h), h, spacing)
+        _, dphi = _radial_table(lambda r: spiky(r, h), h, spacing)
     elif density_kernel == "cubic":
-        phi, dphi = _radial_table(lambda r: cubic(r, h), h)
+        phi, dphi = _radial_table(lambda r: cubic(r, h), h, spacing)
     elif density_kernel == "wendland":
-        phi, dphi = _radial_table(lambda r: wendland(r, h), h)
+        phi, dphi = _radial_table(lambda r: wendland(r, h), h, spacing)
     else:
         raise ValueError(f"unknown kernel {density_kernel!r}")
     return np.ascontiguousarray(phi), np.ascontiguousarray(dphi)

@@ -45,11 +45,11 @@ _PRESET_DEFAULTS = {
     ),
     "wcsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
-        alpha=0.02, surface_tension=0.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
+        alpha=0.1, surface_tension=0.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
     ),
     "dfsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
-        alpha=0.02, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
+        alpha=0.1, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
     ),
 }
 
@@ -65,7 +65,9 @@ class FluidParams:
     sound_speed        c0 of the Tait EOS, m/s (0: 10 x sqrt(2 g H) for fluid height H)
     gamma              Tait exponent
     viscosity          dynamic viscosity mu, Pa s (kelager and laminar models)
-    alpha              artificial viscosity coefficient (Monaghan)
+    alpha              artificial viscosity coefficient (Monaghan); 0.1: with 0.02 water at
+                       rest in a tank kept 0.26 J of sloshing per 9.4 kg (vrms 0.24 m/s) and
+                       the dam-break front ran 0.23 ahead; 0.1 gives 0.03 J and 0.16
     surface_tension    sigma, N/m (0 switches it off at no cost)
     surface_threshold  colour-field gradient threshold l, 1/m
     xsph               XSPH epsilon (0 switches it off at no cost)
@@ -92,7 +94,7 @@ class FluidParams:
     gamma: float = 7.0
     viscosity: float = 1.0e-3
     viscosity_model: str = "artificial"
-    alpha: float = 0.02
+    alpha: float = 0.1
     surface_tension: float = 0.0
     surface_threshold: float = 7.0
     xsph: float = 0.0

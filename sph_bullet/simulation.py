@@ -84,7 +84,7 @@ class Simulation:
         self.mass0 = mass * self.n0
         self.timer = PhaseTimer()
         self.colliders = ColliderSet(self.client, params.radius, params.h,
-                                     collider_resolution or None)
+                                     collider_resolution or None, params.kernel)
         self.walls = WallData(0, self.state.n)
         self.fluid = FluidSolver(params, self.state, gravity, self.walls, self.timer)
         lo = np.asarray(domain[0] if domain else (-np.inf,) * 3, float)
@@ -97,6 +97,7 @@ class Simulation:
         self._impulse = np.zeros_like(self.state.x)
         self.contacts = 0
         self.max_density_error = 0.0
+        self.contact_distance = params.radius  # contacts hold particle centres r from walls
 
     # -- building -------------------------------------------------------------------------
     @classmethod
@@ -114,11 +115,7 @@ class Simulation:
         return sim
 
     def _resize_walls(self):
-        self.walls.d = np.ascontiguousarray(np.resize(self.walls.d, (len(self.colliders),
-                                                                     self.state.n)))
-        self.walls.d[:] = 1e30
-        self.walls.n = np.zeros((len(self.colliders), self.state.n, 3))
-        self.walls.v = np.zeros((len(self.colliders), self.state.n, 3))
+        self.walls.resize(len(self.colliders), self.state.n)
 
     def add_collider(self, urdf: str, **kw):
         """Load a static or kinematic collider from a URDF (see ``ColliderSet.load``)."""
@@ -209,8 +206,8 @@ class Simulation:
                 self.contacts = 0
                 for ci, c in enumerate(self.colliders.colliders):
                     self.contacts += resolve_contacts(
-                        s.x, s.v, self.walls.d, self.walls.n, self.walls.v, ci,
-                        self.params.radius, c.restitution, c.friction, c.penetration_only, dt,
+                        s.x, s.v, self.walls.d, self.walls.ds, self.walls.n, self.walls.v, ci,
+                        self.contact_distance, c.restitution, c.friction, c.penetration_only, dt,
                         s.mass, self._impulse)
                     if c.dynamic:
                         self.body_force[ci] = self._impulse.sum(axis=0) / dt
@@ -225,13 +222,11 @@ class Simulation:
         s, P = self.state, self.params
         out = np.zeros(6)
         seed = P.preset == "seed"
-        coef_p = s.p
-        if P.preset == "dfsph":
-            coef_p = self.fluid.pressure.k_acc * s.rho ** 2 / (2.0 * P.rest_density)
+        coef_p = s.p  # dfsph: the pressure its solves applied this step (same wall form)
         for ci, _m in self.bodies:
             c = self.colliders.colliders[ci]
             wall_pressure_force(s.x, coef_p, s.rho, s.mass, P.h, P.rest_density, seed,
-                                self.walls.d, self.walls.n, self.fluid.dphi, ci, c.pos, out)
+                                self.walls.ds, self.walls.g, self.fluid.dphi, ci, c.pos, out)
             f = out[:3] + self.body_force.get(ci, np.zeros(3))
             self.body_force[ci] = f
             pb.applyExternalForce(c.body, -1, f.tolist(), c.pos.tolist(), pb.WORLD_FRAME,

@@ -41,13 +41,13 @@ class SeedSolver:
         P, s, t = f.params, f.state, f.timer
         with t("density"):
             summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
-                              P.rest_density, f.walls.d, f.phi, s.rho)
+                              P.rest_density, f.walls.ds, f.phi, s.rho)
         with t("pressure"):
             linear_eos(s.rho, P.rest_density, P.gas_constant, s.p)
         with t("forces"):
             seed_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, P.viscosity,
                         P.surface_tension, P.surface_threshold, P.xsph, f.g, P.rest_density,
-                        f.walls.d, f.walls.n, f.dphi, s.a, f.dv)
+                        f.walls.ds, f.walls.g, f.dphi, s.a, f.dv)
         f.integrate(dt)
 
 
@@ -61,14 +61,14 @@ class WCSPHSolver:
         P, s, t = f.params, f.state, f.timer
         with t("density"):
             summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
-                              P.rest_density, f.walls.d, f.phi, s.rho)
+                              P.rest_density, f.walls.ds, f.phi, s.rho)
         with t("pressure"):
             tait_eos(s.rho, P.rest_density, P.stiffness, P.gamma, P.clamp_negative_pressure, s.p)
         with t("forces"):
             wcsph_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
                          KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
                          P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
-                         f.g, P.rest_density, f.walls.d, f.walls.n, f.dphi, s.a)
+                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a)
         f.integrate(dt)
 
 
@@ -97,7 +97,7 @@ class FluidSolver:
         self.timer = timer or PhaseTimer()
         self.grid = HashGrid(state.n, params.h, params.capacity)
         self.dens_kind = DENSITY_KERNEL[params.kernel]
-        self.phi, self.dphi = wall_tables(params.h, params.kernel)
+        self.phi, self.dphi = wall_tables(params.h, params.kernel, params.spacing)
         self.pressure = SOLVERS[params.preset]()(params)
         self.dv = np.zeros_like(state.x)
         self.a_prev = state.a.copy()

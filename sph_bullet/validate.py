@@ -56,14 +56,14 @@ def _tank_sim(preset, spacing, inner, depth, scale, **fluid):
     return sim
 
 
-def hydrostatic(preset="wcsph", spacing=0.0125, depth=0.15, settle=1.0, ramp=0.4):
+def hydrostatic(preset="wcsph", spacing=0.0125, depth=0.15, settle=1.0, ramp=0.4, **fluid):
     """Water at rest in a tank 0.25 m square; bottom pressure against rho0 g H.
 
     Gravity is ramped in over ``ramp`` seconds, 0.5 (sin((t/ramp - 0.5) pi) + 1), as in
     Adami, Hu & Adams 2012 (sec. 6) and PySPH's hydrostatic_tank, so the water settles
     without the acoustic sloshing of a sudden start."""
     t0 = time.perf_counter()
-    sim = _tank_sim(preset, spacing, (0.25, 0.25), depth, 0.25)
+    sim = _tank_sim(preset, spacing, (0.25, 0.25), depth, 0.25, **fluid)
     g_full = sim.fluid.g.copy()
     errs = []
     while sim.state.t < settle:

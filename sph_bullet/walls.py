@@ -16,6 +16,16 @@ doubling the neighbour work there, while the distance map costs one table lookup
 The flat-wall approximation of ``Phi`` (Koschier & Bender 2017 reduce to it for planes) errs
 only at edges and corners, where a particle sees the nearest of the collider's faces.
 
+Edges and corners (``sph_distance``): a particle in a concave edge of a tank sees two faces,
+but the nearest-face distance counts only one (measured: 10% short of rest density along the
+floor-wall edges, 19% in the corners, and the corners pumped energy into water at rest). So for
+colliders made of primitives (signed distances) the grid also stores an *equivalent-plane
+distance* ``ds``: the distance of the flat wall that hides the same kernel volume as the real
+solid, ``Phi(ds) = Phi(d) V(x) / Phi_c(d)``, with ``V(x)`` the kernel integral over the solid
+(Bender et al. 2019 volume maps, by quadrature on the distance grid) and ``Phi_c`` its flat-wall
+value by the same quadrature; ``ds = d`` on flat faces and the SPH terms read ``ds`` in place of ``d``. Meshes (unsigned
+distances from PyBullet's two-sided triangles) keep ``ds = d``.
+
 The cached mode samples the closest-point answers once on a grid in the body frame and looks
 them up here by trilinear interpolation (``lookup_grid``); the grid is built in ``colliders``.
 """
@@ -30,10 +40,20 @@ FAR = 1.0e30
 
 
 class WallData:
-    """Per-collider wall answers for N particles: d (C, N), n (C, N, 3), v (C, N, 3)."""
+    """Per-collider wall answers for N particles, SI units:
+
+    d   (C, N)     distance of the particle centre to the surface, m (FAR beyond the support)
+    ds  (C, N)     equivalent-plane distance for the SPH wall terms, m (= d on flat faces)
+    g   (C, N, 3)  gradient of ds (= n on flat faces): the SPH wall force is along Phi'(ds) g,
+                   the exact gradient of the wall density rho0 Phi(ds), so it does no net work
+    n   (C, N, 3)  outward unit normal, world frame
+    v   (C, N, 3)  surface velocity at the closest point, m/s
+    """
 
     def __init__(self, n_colliders: int, n_particles: int):
         self.d = np.full((n_colliders, n_particles), FAR)
+        self.ds = np.full((n_colliders, n_particles), FAR)  # SPH (equivalent-plane) distance
+        self.g = np.zeros((n_colliders, n_particles, 3))  # grad ds (= n on flat faces)
         self.n = np.zeros((n_colliders, n_particles, 3))
         self.v = np.zeros((n_colliders, n_particles, 3))
 
@@ -44,6 +64,29 @@ class WallData:
     def reorder(self, order, scratch_d, scratch_v3):
         for c in range(self.count):
             reorder_wall(self.d[c], self.n[c], self.v[c], order, scratch_d, scratch_v3)
+            reorder_scalar(self.ds[c], order, scratch_d)
+            reorder_rows(self.g[c], order, scratch_v3)
+
+    def resize(self, n_colliders: int, n_particles: int):
+        self.__init__(n_colliders, n_particles)
+
+
+@njit(parallel=True, cache=True)
+def reorder_rows(v, order, sv):
+    for i in prange(order.shape[0]):
+        for k in range(3):
+            sv[i, k] = v[order[i], k]
+    for i in prange(order.shape[0]):
+        for k in range(3):
+            v[i, k] = sv[i, k]
+
+
+@njit(parallel=True, cache=True)
+def reorder_scalar(d, order, sd):
+    for i in prange(order.shape[0]):
+        sd[i] = d[order[i]]
+    for i in prange(order.shape[0]):
+        d[i] = sd[i]
 
 
 @njit(parallel=True, cache=True)
@@ -68,14 +111,16 @@ def reorder_wall(d, n, v, order, sd, sv):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, normal, band,
-                out_d, out_n, out_v, cand):
+def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist, normal, band,
+                out_d, out_ds, out_n, out_g, out_v, cand):
     """Cached-mode wall query of one collider for every particle.
 
     Broad phase: a particle outside the world AABB [lo, hi] (already widened by the margin)
     gets ``FAR``. Otherwise ``x`` goes into the body frame (``rot`` is body-to-world), the grid
     (origin, cell size, node arrays ``dist`` (nx, ny, nz) and ``normal`` (nx, ny, nz, 3)) is
-    interpolated trilinearly, and the normal goes back to the world frame. ``cand[0]`` counts the
+    looked up: the distance as the smallest tangent plane of the cell's 8 nodes, the normal and
+    the equivalent-plane correction ``sdist - dist`` trilinearly; the normal goes back to the
+    world frame. ``cand[0]`` counts the
     particles that passed the broad phase.
     """
     nx = dist.shape[0]
@@ -84,6 +129,7 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, norma
     count = 0
     for i in prange(x.shape[0]):
         out_d[i] = FAR
+        out_ds[i] = FAR
         x0 = x[i, 0]
         x1 = x[i, 1]
         x2 = x[i, 2]
@@ -108,7 +154,30 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, norma
         f0 = g0 - i0
         f1 = g1 - i1
         f2 = g2 - i2
-        dd = 0.0
+        # distance: the smallest of the 8 corner nodes' tangent planes, d_k + n_k.(x - x_k),
+        # exact on faces and in concave edges (where trilinear interpolation of the kinked
+        # distance field halves it and contacts would shove particles into the fluid)
+        dd = 1.0e30
+        for c in range(8):
+            a = c & 1
+            b = (c >> 1) & 1
+            e = (c >> 2) & 1
+            pk = dist[i0 + a, i1 + b, i2 + e] + cell * (
+                normal[i0 + a, i1 + b, i2 + e, 0] * (f0 - a)
+                + normal[i0 + a, i1 + b, i2 + e, 1] * (f1 - b)
+                + normal[i0 + a, i1 + b, i2 + e, 2] * (f2 - e))
+            if pk < dd:
+                dd = pk
+        # grad d: the normal of the nearest tangent plane (on a concave edge's bisector, where
+        # d has a kink, one of the two faces; a soft-min blend was measured worse)
+        ds = 0.0
+        q0 = 0.0  # grad of the trilinear correction, per cell
+        q1 = 0.0
+        q2 = 0.0
+        p0 = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        ws = 0.0
         m0 = 0.0
         m1 = 0.0
         m2 = 0.0
@@ -117,10 +186,25 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, norma
             b = (c >> 1) & 1
             e = (c >> 2) & 1
             w = (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2)
-            dd += w * dist[i0 + a, i1 + b, i2 + e]
-            m0 += w * normal[i0 + a, i1 + b, i2 + e, 0]
-            m1 += w * normal[i0 + a, i1 + b, i2 + e, 1]
-            m2 += w * normal[i0 + a, i1 + b, i2 + e, 2]
+            dk = dist[i0 + a, i1 + b, i2 + e]
+            n0 = normal[i0 + a, i1 + b, i2 + e, 0]
+            n1 = normal[i0 + a, i1 + b, i2 + e, 1]
+            n2 = normal[i0 + a, i1 + b, i2 + e, 2]
+            pk = dk + cell * (n0 * (f0 - a) + n1 * (f1 - b) + n2 * (f2 - e))
+            if pk == dd and ws == 0.0:
+                ws = 1.0
+                p0 = n0
+                p1 = n1
+                p2 = n2
+            ck = sdist[i0 + a, i1 + b, i2 + e] - dk
+            ds += w * ck
+            q0 += (1.0 if a else -1.0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2) * ck
+            q1 += (f0 if a else 1.0 - f0) * (1.0 if b else -1.0) * (f2 if e else 1.0 - f2) * ck
+            q2 += (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (1.0 if e else -1.0) * ck
+            m0 += w * n0
+            m1 += w * n1
+            m2 += w * n2
+        ds += dd
         if dd >= band:
             continue
         nn = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
@@ -130,12 +214,19 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, norma
         m1 /= nn
         m2 /= nn
         out_d[i] = dd
+        out_ds[i] = ds
         w0 = rot[0, 0] * m0 + rot[0, 1] * m1 + rot[0, 2] * m2
         w1 = rot[1, 0] * m0 + rot[1, 1] * m1 + rot[1, 2] * m2
         w2 = rot[2, 0] * m0 + rot[2, 1] * m1 + rot[2, 2] * m2
         out_n[i, 0] = w0
         out_n[i, 1] = w1
         out_n[i, 2] = w2
+        p0 += q0 / cell
+        p1 += q1 / cell
+        p2 += q2 / cell
+        out_g[i, 0] = rot[0, 0] * p0 + rot[0, 1] * p1 + rot[0, 2] * p2
+        out_g[i, 1] = rot[1, 0] * p0 + rot[1, 1] * p1 + rot[1, 2] * p2
+        out_g[i, 2] = rot[2, 0] * p0 + rot[2, 1] * p1 + rot[2, 2] * p2
         # surface velocity of the body at the particle's closest surface point
         s0 = r0 - dd * w0
         s1 = r1 - dd * w1
@@ -157,3 +248,102 @@ def broad_phase(x, lo, hi, mask):
         if inside:
             count += 1
     return count
+
+
+# --- volume maps: the equivalent-plane distance of edges and corners ----------------------
+
+def quadrature(h: float, kernel_w, n: int = 12):
+    """Offsets (Q, 3) and weights (Q,) of a cubic lattice quadrature of ``kernel_w(r)`` over the
+    ball of radius h, step 2h/n, normalised so the weights sum to 1 (a point deep inside a solid
+    sees volume 1)."""
+    step = 2.0 * h / n
+    a = (np.arange(n) + 0.5) * step - h
+    o = np.stack(np.meshgrid(a, a, a, indexing="ij"), axis=-1).reshape(-1, 3)
+    r = np.linalg.norm(o, axis=1)
+    keep = r < h
+    w = np.array([kernel_w(ri) for ri in r[keep]])
+    return np.ascontiguousarray(o[keep]), np.ascontiguousarray(w / w.sum())
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _trilinear(f, g0, g1, g2, outside):
+    nx, ny, nz = f.shape
+    if g0 < 0.0 or g1 < 0.0 or g2 < 0.0 or g0 > nx - 1 or g1 > ny - 1 or g2 > nz - 1:
+        return outside
+    i0 = min(int(g0), nx - 2)
+    i1 = min(int(g1), ny - 2)
+    i2 = min(int(g2), nz - 2)
+    f0 = g0 - i0
+    f1 = g1 - i1
+    f2 = g2 - i2
+    s = 0.0
+    for c in range(8):
+        a = c & 1
+        b = (c >> 1) & 1
+        e = (c >> 2) & 1
+        w = (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2)
+        s += w * f[i0 + a, i1 + b, i2 + e]
+    return s
+
+
+@njit(parallel=True, cache=True)
+def _trilinear_grid(f, g, out_value=1.0e30):
+    """f interpolated at the (M, 3) fractional node coordinates g."""
+    out = np.empty(g.shape[0])
+    for m in prange(g.shape[0]):
+        out[m] = _trilinear(f, g[m, 0], g[m, 1], g[m, 2], out_value)
+    return out
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def volume_map(dist, cell, h, step, offsets, weights, out):
+    """V(x) = int_solid W(x - y) dy at every grid node, by the quadrature (offsets, weights);
+    the solid's indicator from the signed distance with a linear ramp one quadrature ``step`` wide.
+    Nodes at d >= h get 0, d <= -h get 1."""
+    nx, ny, nz = dist.shape
+    for i in prange(nx):
+        for j in range(ny):
+            for k in range(nz):
+                d = dist[i, j, k]
+                if d >= h:
+                    out[i, j, k] = 0.0
+                    continue
+                if d <= -h:
+                    out[i, j, k] = 1.0
+                    continue
+                s = 0.0
+                for q in range(weights.shape[0]):
+                    dq = _trilinear(dist, i + offsets[q, 0] / cell, j + offsets[q, 1] / cell,
+                                    k + offsets[q, 2] / cell, 1.0e30)
+                    chi = 0.5 - dq / step
+                    if chi > 1.0:
+                        chi = 1.0
+                    if chi > 0.0:
+                        s += weights[q] * chi
+                out[i, j, k] = s
+
+
+def sph_distance(dist: np.ndarray, cell: float, h: float, kernel_w, phi: np.ndarray) -> np.ndarray:
+    """The equivalent-plane distance ``ds`` on the grid nodes (see the module docstring).
+
+    dist      signed distance grid (negative inside), m
+    kernel_w  W(r) of the density kernel; phi: its ghost-lattice flat-wall table over [0, h]
+              (``kernels.wall_tables``)
+    """
+    n = 12
+    offsets, weights = quadrature(h, kernel_w, n)
+    vol = np.empty_like(dist)
+    volume_map(dist, cell, h, 2.0 * h / n, offsets, weights, vol)
+    dd = np.linspace(0.0, h, phi.shape[0])
+    d = np.clip(dist, 0.0, h)
+    # the same quadrature's value for a flat wall, so the ratio is exactly 1 on flat faces
+    step = 2.0 * h / n
+    chi = np.clip(0.5 - (dd[:, None] + offsets[None, :, 2]) / step, 0.0, 1.0)
+    flat = np.interp(d, dd, chi @ weights)
+    ratio = np.where(flat > 1e-4, vol / np.maximum(flat, 1e-4), 1.0)
+    ratio = np.clip(ratio, 0.0, 4.0)
+    target = np.clip(np.interp(d, dd, phi) * ratio, 0.0, phi[0])
+    # phi decreases from phi[0] at d = 0 to 0 at d = h: invert it by interpolation
+    ds = np.interp(target, phi[::-1], dd[::-1])
+    band = (dist > 0.0) & (dist < h)
+    return np.ascontiguousarray(np.where(band, ds, dist))

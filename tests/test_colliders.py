@@ -26,7 +26,7 @@ def _plane_contact(cr, penetration_only=False, v=(0.3, 0.0, -2.0), depth=0.004, 
     n = np.array([[[0.0, 0.0, 1.0]]])
     vw = np.zeros((1, 1, 3))
     imp = np.zeros((1, 3))
-    k = resolve_contacts(x, vel, d, n, vw, 0, 0.01, cr, 0.0, penetration_only, dt, 2.0, imp)
+    k = resolve_contacts(x, vel, d, d.copy(), n, vw, 0, 0.01, cr, 0.0, penetration_only, dt, 2.0, imp)
     return x, vel, imp, k
 
 

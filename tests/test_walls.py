@@ -1,0 +1,99 @@
+"""SPH walls from PyBullet geometry (issue 5): the ghost-lattice wall tables, the equivalent-plane
+distance of edges and corners, and a wall force that is the gradient of the wall density."""
+import numpy as np
+import pytest
+
+from sph_bullet import kernels as K
+from sph_bullet.density import summation_density
+from sph_bullet.validate import _tank_sim
+
+S = 1.0
+
+
+def _lattice_deficit(kernel, hf, d):
+    """What a laterally aligned rest lattice misses at height d above a wall (brute force)."""
+    h = hf * S
+    w = {"cubic": lambda r: K.cubic(r, h), "wendland": lambda r: K.wendland(r, h)}[kernel]
+    a = np.arange(-4, 5) * S
+    X, Y = np.meshgrid(a, a, indexing="ij")
+    total = 0.0
+    for k in range(6):
+        r = np.sqrt(X ** 2 + Y ** 2 + (d + S / 2 + k * S) ** 2).ravel()
+        total += sum(w(ri) for ri in r) * S ** 3
+    return total
+
+
+@pytest.mark.parametrize("kernel,hf", [("cubic", 2.0), ("wendland", 3.0)])
+def test_ghost_lattice_table_is_what_a_rest_lattice_misses(kernel, hf):
+    phi, dphi = K.wall_tables(hf * S, kernel, S)
+    cont, _ = K.wall_tables(hf * S, kernel)
+    for d in (0.5 * S, 1.5 * S):
+        truth = _lattice_deficit(kernel, hf, d)
+        assert K.table_lookup(phi, d, hf * S) == pytest.approx(truth, abs=2e-3)
+    # the continuum table overshoots the first layer: the error the lattice form removes
+    assert K.table_lookup(cont, 0.5 * S, hf * S) - _lattice_deficit(kernel, hf, 0.5 * S) > 0.01
+    # consistent derivative
+    d = np.linspace(0, hf * S, phi.size)
+    assert np.max(np.abs(np.gradient(phi, d) - dphi)[3:-3]) < 1e-3 * np.abs(dphi).max()
+
+
+@pytest.fixture(scope="module")
+def tank():
+    sp = 0.0125
+    sim = _tank_sim("wcsph", sp, (0.25, 0.25), 0.15, 0.25)
+    s, f = sim.state, sim.fluid
+    sim.colliders.query(s.x, sim.walls)
+    f.neighbors()
+    summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, sim.params.h, f.dens_kind,
+                      sim.params.rest_density, f.walls.ds, f.phi, s.rho)
+    yield sim, sp
+    sim.close()
+
+
+def test_rest_lattice_in_a_tank_is_at_rest_density_at_faces_edges_and_corners(tank):
+    sim, sp = tank
+    x, rho = sim.state.x, sim.state.rho / sim.params.rest_density - 1.0
+    lateral = np.minimum(x[:, :2], 0.25 - x[:, :2])
+    z = x[:, 2]
+    top = 0.15 - 2 * sp
+    floor = (lateral.min(1) > 3 * sp) & (z < sp)
+    edge = (lateral.min(1) < sp) & (lateral.max(1) > 3 * sp) & (z < sp)
+    corner = (lateral.max(1) < sp) & (z < sp)
+    vertical = (lateral.max(1) < sp) & (z > 2 * sp) & (z < top)
+    assert floor.any() and edge.any() and corner.any() and vertical.any()
+    # nearest-face walls gave -10% along edges and -19% in corners (measured, 12.5 mm);
+    # the volume maps leave +1.6% (edges) and +0.4% (corners)
+    assert abs(rho[floor].mean()) < 0.003
+    assert abs(rho[edge].mean()) < 0.03
+    assert abs(rho[corner].mean()) < 0.03
+    assert abs(rho[vertical].mean()) < 0.06  # wall-wall edges: -4.4% (measured)
+
+
+def _probe(sim, p, e=1e-5):
+    from sph_bullet.walls import WallData
+    pts = np.array([p] + [p + e * np.eye(3)[k] * sg for k in range(3) for sg in (1, -1)])
+    w = WallData(len(sim.colliders), len(pts))
+    sim.colliders.query(pts, w)
+    f, h = sim.fluid, sim.params.h
+    phi = np.array([K.table_lookup(f.phi, w.ds[0, i], h) for i in range(len(pts))])
+    fd = np.array([(phi[1 + 2 * k] - phi[2 + 2 * k]) / (2 * e) for k in range(3)])
+    grad = K.table_lookup(f.dphi, w.ds[0, 0], h) * w.g[0, 0]
+    return w.d[0, 0], phi[0], grad, fd
+
+
+@pytest.mark.parametrize("u,v", [(0.5, 1.0), (0.7, 1.3), (1.5, 0.6)])
+def test_wall_force_is_the_gradient_of_the_wall_density_near_an_edge(tank, u, v):
+    sim, sp = tank
+    d, phi, grad, fd = _probe(sim, np.array([u * sp, 0.125, v * sp]))
+    assert d == pytest.approx(min(u, v) * sp, abs=1e-6)  # tangent planes: exact in the edge
+    assert np.linalg.norm(grad - fd) < 0.02 * np.linalg.norm(fd)
+
+
+def test_edge_bisector_sees_both_faces(tank):
+    sim, sp = tank
+    d, phi, grad, _ = _probe(sim, np.array([0.5 * sp, 0.125, 0.5 * sp]))
+    assert d == pytest.approx(0.5 * sp, abs=1e-6)  # trilinear interpolation gave a quarter
+    one_face = K.table_lookup(sim.fluid.phi, 0.5 * sp, sim.params.h)
+    assert phi > 1.3 * one_face
+    # the force pushes out of both faces (its direction on the kink follows one face)
+    assert grad[0] < 0 and grad[2] < 0
