@@ -23,7 +23,8 @@ colliders made of primitives (signed distances) the grid also stores an *equival
 distance* ``ds``: the distance of the flat wall that hides the same kernel volume as the real
 solid, ``Phi(ds) = Phi(d) V(x) / Phi_c(d)``, with ``V(x)`` the kernel integral over the solid
 (Bender et al. 2019 volume maps, by quadrature on the distance grid) and ``Phi_c`` its flat-wall
-value by the same quadrature; ``ds = d`` on flat faces and the SPH terms read ``ds`` in place of ``d``. Meshes (unsigned
+value by the same quadrature; ``ds = d`` on flat faces and the SPH terms read ``ds`` in place of ``d``
+(measured, rest lattice at 12.5 mm: faces +0.03%, edges -4.4%, corners -9.0%). Meshes (unsigned
 distances from PyBullet's two-sided triangles) keep ``ds = d``.
 
 The cached mode samples the closest-point answers once on a grid in the body frame and looks
