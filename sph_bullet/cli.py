@@ -1,7 +1,8 @@
 """The ``sph-bullet`` command line: run, play, bench, validate.
 
 Exit codes: 0 done, 2 bad input (one clear line on stderr), 1 a failure during the run (one
-clear line), 130 interrupted (the recording so far is flushed and stays playable).
+clear line; the last good state is saved as a checkpoint and the recording is flushed), 130
+interrupted (a checkpoint is written and the recording so far is flushed and stays playable).
 With ``--json`` the last line of stdout is one JSON object.
 """
 from __future__ import annotations
@@ -24,12 +25,65 @@ def _fail(code: int, msg: str):
     return code
 
 
+def _checkpoint_path(a, scene, rec_path) -> str:
+    """Where a checkpoint goes: --checkpoint, else beside the recording or in the working
+    directory, named after the scene."""
+    if a.checkpoint:
+        return a.checkpoint
+    base = os.path.splitext(rec_path)[0] if rec_path else scene.name
+    return base + ".ckpt.npz"
+
+
+class _Interrupt:
+    """SIGINT sets a flag the step loop reads between steps, so the checkpoint written on
+    Ctrl-C holds a whole step, never half of one. A second Ctrl-C interrupts at once."""
+
+    def __init__(self):
+        self.hit = False
+
+    def __enter__(self):
+        import signal
+        self._old = signal.getsignal(signal.SIGINT)
+
+        def handler(signum, frame):
+            if self.hit:
+                raise KeyboardInterrupt
+            self.hit = True
+        try:
+            signal.signal(signal.SIGINT, handler)
+        except ValueError:  # not the main thread: keep the default behaviour
+            self._old = None
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
 def cmd_run(a) -> int:
+    from . import checkpoint
     from .config import load_scene
-    from .simulation import Simulation
+    from .simulation import Simulation, SimulationError
 
     scene = load_scene(a.scene, duration=a.duration, out=a.out)
+    if a.checkpoint_every is not None and not a.checkpoint_every > 0:
+        raise UsageError(f"--checkpoint-every: must be a positive number of seconds, "
+                         f"got {a.checkpoint_every}")
     rec_path = scene.output.rerun
+    ckpt_path = _checkpoint_path(a, scene, rec_path)
+    if a.checkpoint:
+        d = os.path.dirname(os.path.abspath(a.checkpoint))
+        if not os.path.isdir(d) or not os.access(d, os.W_OK):
+            raise UsageError(f"--checkpoint: cannot write into {d}")
+    sim = Simulation.from_scene(scene)
+    book = {"next_frame": 0.0, "max_err": 0.0, "mean_err_sum": 0.0, "n_err": 0,
+            "next_ckpt": a.checkpoint_every or math.inf}
+    if a.resume:
+        book.update(checkpoint.restore(a.resume, sim))
+        if a.checkpoint_every:
+            book["next_ckpt"] = sim.state.t + a.checkpoint_every
     recorder = None
     if rec_path:
         from .recorder import Recorder
@@ -37,49 +91,70 @@ def cmd_run(a) -> int:
             recorder = Recorder(rec_path, scene.name)
         except OSError as e:
             raise UsageError(f"output: {e}") from None
-    sim = Simulation.from_scene(scene)
     frame_dt = 1.0 / scene.output.fps
-    next_frame = 0.0
     show = sys.stdout.isatty() and not a.json
     bar = None
     if show:
         from tqdm import tqdm
-        bar = tqdm(total=scene.duration, unit="s", unit_scale=False, desc=scene.name,
-                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s sim [{elapsed}<{remaining}"
-                              "{postfix}]")
+        bar = tqdm(total=scene.duration, initial=sim.state.t, unit="s", unit_scale=False,
+                   desc=scene.name, bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s sim "
+                                               "[{elapsed}<{remaining}{postfix}]")
     wall0 = time.perf_counter()
+    steps0 = sim.state.steps
     dt_used = 0.0
-    max_err = 0.0
-    mean_err_sum, n_err = 0.0, 0
     interrupted = False
+    written = None
+    last_good = None  # (state snapshot, bookkeeping) every 20 steps, for a failure
     try:
-        if recorder:
-            recorder.geometry(sim.colliders)
-        while sim.state.t < scene.duration - 1e-12:
-            if recorder and sim.state.t >= next_frame - 1e-12:
-                with sim.timer("recording"):
-                    recorder.frame(sim, dt_used)
-                next_frame += frame_dt
-            t0 = sim.state.t
-            dt_used = sim.step(scene.duration - sim.state.t)
-            me, mx = sim.density_error()
-            max_err = max(max_err, mx)
-            mean_err_sum += me
-            n_err += 1
-            if bar:
-                bar.update(sim.state.t - t0)
-                el = time.perf_counter() - wall0
-                bar.set_postfix_str(f"{sim.state.n} particles, {sim.state.steps / el:.0f} "
-                                    f"steps/s")
-        if recorder:
-            recorder.frame(sim, dt_used)
+        with _Interrupt() as stop:
+            if recorder:
+                recorder.geometry(sim.colliders)
+            while sim.state.t < scene.duration - 1e-12:
+                if stop.hit:
+                    interrupted = True
+                    break
+                if recorder and sim.state.t >= book["next_frame"] - 1e-12:
+                    with sim.timer("recording"):
+                        recorder.frame(sim, dt_used)
+                    book["next_frame"] += frame_dt
+                if sim.state.steps % 20 == 0:
+                    last_good = (checkpoint.snapshot(sim), dict(book))
+                t0 = sim.state.t
+                dt_used = sim.step(scene.duration - sim.state.t)
+                me, mx = sim.density_error()
+                book["max_err"] = max(book["max_err"], mx)
+                book["mean_err_sum"] += me
+                book["n_err"] += 1
+                if sim.state.t >= book["next_ckpt"] - 1e-12:
+                    written = checkpoint.save(ckpt_path, sim, book)
+                    book["next_ckpt"] += a.checkpoint_every
+                if bar:
+                    bar.update(sim.state.t - t0)
+                    el = time.perf_counter() - wall0
+                    bar.set_postfix_str(f"{sim.state.n} particles, "
+                                        f"{(sim.state.steps - steps0) / el:.0f} steps/s")
+            if recorder and not interrupted:
+                recorder.frame(sim, dt_used)
     except KeyboardInterrupt:
         interrupted = True
+    except SimulationError as e:
+        msg = str(e)
+        if last_good is not None:
+            checkpoint.restore_snapshot(sim, last_good[0])
+            written = checkpoint.save(ckpt_path, sim, last_good[1])
+            msg += f"; last good state (t = {sim.state.t:.4g} s) saved to {written}"
+        if recorder:
+            recorder.close()
+            msg += f"; recording so far in {rec_path}"
+            recorder = None
+        raise SimulationError(msg) from None
     finally:
         if bar:
             bar.close()
         if recorder:
             recorder.close()
+    if interrupted or a.checkpoint:
+        written = checkpoint.save(ckpt_path, sim, book)
     wall = time.perf_counter() - wall0
     import numpy as np
     mean_err, _ = sim.density_error()
@@ -87,21 +162,25 @@ def cmd_run(a) -> int:
         "scene": scene.name, "preset": scene.fluid.preset, "particles": sim.state.n,
         "steps": sim.state.steps, "sim_time": round(sim.state.t, 9), "wall_time": wall,
         "escaped": sim.escaped, "nan": bool(not np.isfinite(sim.state.x).all()),
-        "mean_density_error": mean_err, "max_density_error": max_err,
-        "mean_density_error_run": mean_err_sum / max(n_err, 1),
+        "mean_density_error": mean_err, "max_density_error": book["max_err"],
+        "mean_density_error_run": book["mean_err_sum"] / max(book["n_err"], 1),
         "recording": rec_path, "colliders": len(sim.colliders),
         "closest_point_queries": sim.colliders.queries,
         "phases_s": {k: round(v, 4) for k, v in sim.timer.seconds.items()},
-        "interrupted": interrupted,
+        "interrupted": interrupted, "checkpoint": written, "resumed_from": a.resume,
     }
     if a.json:
         print(json.dumps(summary))
     else:
         print(f"{scene.name}: {sim.state.n} particles, {sim.state.steps} steps, "
               f"{sim.state.t:.3f} s simulated in {wall:.1f} s; escaped {sim.escaped}; "
-              f"density error mean {mean_err:.2%} max {max_err:.2%}"
-              + (f"; recording {rec_path}" if rec_path else ""))
+              f"density error mean {mean_err:.2%} max {book['max_err']:.2%}"
+              + (f"; recording {rec_path}" if rec_path else "")
+              + (f"; checkpoint {written}" if written else ""))
     sim.close()
+    if interrupted:
+        print(f"sph-bullet: interrupted at t = {sim.state.t:.4g} s; resume with --resume "
+              f"{written}", file=sys.stderr)
     return 130 if interrupted else 0
 
 
@@ -154,6 +233,12 @@ def build_parser():
     r.add_argument("--duration", type=float)
     r.add_argument("--out", help="recording path (.rrd); '' for none")
     r.add_argument("--json", action="store_true")
+    r.add_argument("--checkpoint", metavar="FILE",
+                   help="write checkpoints here (at the end, every --checkpoint-every seconds, "
+                        "on Ctrl-C and on failure)")
+    r.add_argument("--checkpoint-every", type=float, metavar="S",
+                   help="simulated seconds between checkpoints")
+    r.add_argument("--resume", metavar="FILE", help="continue from a checkpoint")
     p = sub.add_parser("play", help="open a recording in the Rerun viewer")
     p.add_argument("recording")
     p.add_argument("--summary", action="store_true", help="print frames, particles, time span")

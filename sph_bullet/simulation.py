@@ -98,6 +98,9 @@ class Simulation:
         self.contacts = 0
         self.max_density_error = 0.0
         self.contact_distance = params.radius  # contacts hold particle centres r from walls
+        # runaway guard: far above anything the EOS or a fall in the domain can produce
+        span = float(np.max(hi - lo)) if np.all(np.isfinite(hi - lo)) else 100.0
+        self.max_speed = 10.0 * max(params.sound, math.sqrt(2 * 9.81 * span), 10.0)
 
     # -- building -------------------------------------------------------------------------
     @classmethod
@@ -108,6 +111,8 @@ class Simulation:
                   scene.gravity, (scene.domain_min, scene.domain_max),
                   scene.collider_resolution, scene.name)
         sim.scene = scene
+        from .checkpoint import scene_digest
+        sim.scene_digest = scene_digest(scene.path) if getattr(scene, "path", "") else ""
         for k, c in enumerate(scene.colliders):
             sim.add_collider_config(c, f"collider[{k}]")
         for k, b in enumerate(scene.bodies):
@@ -237,14 +242,52 @@ class Simulation:
         pb.stepSimulation(physicsClientId=self.client)
 
     def _guard(self):
+        """Escapes counted; the first non-finite value or runaway speed stops the run with the
+        step, the particle and the quantity (the caller saves ``last_good`` and flushes)."""
         s = self.state
         lo, hi = self.domain
         out = np.any((s.x < lo) | (s.x > hi), axis=1)
         self.escaped = int(out.sum())
-        if not (np.isfinite(s.x).all() and np.isfinite(s.v).all()):
-            bad = np.flatnonzero(~(np.isfinite(s.x).all(1) & np.isfinite(s.v).all(1)))[0]
-            raise SimulationError(f"step {s.steps}: particle {int(s.ids[bad])} has a "
-                                  f"non-finite position or velocity at t = {s.t:.4g} s")
+        for name, arr in (("position", s.x), ("velocity", s.v), ("density", s.rho)):
+            ok = np.isfinite(arr) if arr.ndim == 1 else np.isfinite(arr).all(1)
+            if not ok.all():
+                bad = int(np.flatnonzero(~ok)[0])
+                raise SimulationError(f"step {s.steps}: particle {int(s.ids[bad])} has a "
+                                      f"non-finite {name} at t = {s.t:.4g} s")
+        speed2 = np.einsum("ij,ij->i", s.v, s.v)
+        k = int(np.argmax(speed2)) if s.n else 0
+        if s.n and speed2[k] > self.max_speed ** 2:
+            raise SimulationError(f"step {s.steps}: particle {int(s.ids[k])} runs away at "
+                                  f"{math.sqrt(speed2[k]):.3g} m/s (limit {self.max_speed:.3g} "
+                                  f"m/s) at t = {s.t:.4g} s")
+
+    # -- checkpoints ----------------------------------------------------------------------
+    def rigid_state(self) -> np.ndarray:
+        """(C, 13) pose and velocity of every collider: position, quaternion, linear and
+        angular velocity (world frame)."""
+        out = np.zeros((len(self.colliders), 13))
+        for k, c in enumerate(self.colliders.colliders):
+            lv, av = c.lin_vel, c.ang_vel
+            if c.dynamic:
+                lv, av = pb.getBaseVelocity(c.body, physicsClientId=self.client)
+            out[k] = np.concatenate([c.pos, c.quat, lv, av])
+        return out
+
+    def set_rigid_state(self, rs: np.ndarray):
+        if rs.shape != (len(self.colliders), 13):
+            raise ConfigError(f"--resume: the checkpoint holds {rs.shape[0]} colliders and "
+                              f"bodies, the scene {len(self.colliders)}")
+        for k, c in enumerate(self.colliders.colliders):
+            if not (c.kinematic or c.dynamic):
+                continue
+            pos, q, lv, av = rs[k, :3], rs[k, 3:7], rs[k, 7:10], rs[k, 10:13]
+            pb.resetBasePositionAndOrientation(c.body, pos.tolist(), q.tolist(),
+                                               physicsClientId=self.client)
+            if c.dynamic:
+                pb.resetBaseVelocity(c.body, lv.tolist(), av.tolist(),
+                                     physicsClientId=self.client)
+            c.read_pose()
+            c.lin_vel, c.ang_vel = lv.copy(), av.copy()
 
     def run(self, duration: float, callback=None):
         """Advance ``duration`` seconds; ``callback(sim)`` after every step."""
