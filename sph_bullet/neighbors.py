@@ -301,9 +301,15 @@ class NeighborOverflow(RuntimeError):
 class HashGrid:
     """The spatial hash and neighbour list with their buffers (reused from step to step)."""
 
-    def __init__(self, n: int, h: float, capacity: int):
+    MAX_CAPACITY = 1024
+
+    def __init__(self, n: int, h: float, capacity: int, grow: bool = False):
+        """``grow``: on overflow, reallocate with room for the densest particle (up to
+        ``MAX_CAPACITY``, with one warning) instead of raising; the capacity was derived, not
+        set by the user."""
         self.h = float(h)
         self.capacity = int(capacity)
+        self.grow = grow
         self.resize(n)
 
     def resize(self, n: int):
@@ -356,6 +362,14 @@ class HashGrid:
             self.sort(x)
             build_neighbor_list(x, self.h, self.n_h, self.cell_start, self.order, self.nbr,
                                 self.cnt, self.overflow)
+        if self.overflow[0] > 0 and self.grow and self.overflow[0] <= self.MAX_CAPACITY:
+            need = int(self.overflow[0])
+            self.capacity = min(self.MAX_CAPACITY, max(2 * self.capacity, need + need // 4))
+            self.nbr = np.empty((self.n, self.capacity), np.int32)
+            import warnings
+            warnings.warn(f"a particle has {need} neighbours (over-compressed fluid): neighbour "
+                          f"capacity raised to {self.capacity}", RuntimeWarning, stacklevel=3)
+            return self.build(x, dense)
         if self.overflow[0] > 0:
             raise NeighborOverflow(
                 f"a particle has {int(self.overflow[0])} neighbours, more than the capacity "

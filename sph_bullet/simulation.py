@@ -60,7 +60,9 @@ class Simulation:
 
     def __init__(self, params: FluidParams, blocks, client: int | None = None,
                  gravity=(0.0, 0.0, -9.81), domain=None, collider_resolution: float = 0.0,
-                 name: str = "fluid"):
+                 name: str = "fluid", packing: float = 1.0):
+        """``packing`` < 1 samples the blocks closer than the rest spacing (stress tests: an
+        over-packed start), with the particle mass of the rest spacing."""
         self.params = params
         self.name = name
         self.owns_client = client is None
@@ -72,7 +74,7 @@ class Simulation:
         for b in blocks:
             lo, hi = b[0], b[1]
             vel = b[2] if len(b) > 2 else (0.0, 0.0, 0.0)
-            x = sample_block(lo, hi, params.spacing)
+            x = sample_block(lo, hi, params.spacing * packing)
             xs.append(x)
             vs.append(np.broadcast_to(np.asarray(vel, float), x.shape))
         x = np.concatenate(xs) if xs else np.zeros((0, 3))

@@ -95,7 +95,7 @@ class FluidSolver:
         self.g = np.asarray(gravity, dtype=np.float64).copy()
         self.walls = walls if walls is not None else WallData(0, state.n)
         self.timer = timer or PhaseTimer()
-        self.grid = HashGrid(state.n, params.h, params.capacity)
+        self.grid = HashGrid(state.n, params.h, params.capacity, grow=params.max_neighbors == 0)
         self.dens_kind = DENSITY_KERNEL[params.kernel]
         self.phi, self.dphi = wall_tables(params.h, params.kernel, params.spacing)
         self.pressure = SOLVERS[params.preset]()(params)

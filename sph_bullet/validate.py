@@ -8,6 +8,7 @@
   Data: ``tests/data/martin_moyce_1952_*.csv`` (copied from the project's shared reference,
   with their source lines).
 - ``mass``: particle count and total mass over a run, exactly conserved.
+- ``stress``: the stability cases of ``stress.py`` (``--full`` adds the 20,000-step run).
 
 Each case returns figures with the tolerance each is held to; ``--plot DIR`` writes PNGs.
 """
@@ -26,7 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "tests", "data")
 URDF = os.path.join(ROOT, "urdf")
 G = 9.81
-CASES = ("hydrostatic", "dam-break", "mass")
+CASES = ("hydrostatic", "dam-break", "mass", "stress")
 TOL_DENSITY = {"seed": None, "wcsph": 0.01, "dfsph": 0.002}
 TOL_PRESSURE = {"seed": None, "wcsph": 0.02, "dfsph": 0.02}
 TOL_FRONT = {"seed": None, "wcsph": 0.2, "dfsph": 0.2}
@@ -190,6 +191,16 @@ def run_cases(cases, plot_dir=None, full=False, presets=None, echo=True):
     presets = presets or ["seed", "wcsph", "dfsph"]
     out = []
     for case in cases:
+        if case == "stress":
+            from .stress import run_stress
+            rs = run_stress(presets, slow=full)
+            for r in rs:
+                out.append(r)
+                if echo:
+                    print(f"{r['case']:<20} {r['preset']:<6} {r['metric']:<34} "
+                          f"{r['value']:10.4g} {'<= ' + format(r['tolerance'], 'g'):>10}  "
+                          f"{'PASS' if r['passed'] else 'FAIL'}  escaped {r['escaped']}")
+            continue
         for preset in presets:
             if case == "hydrostatic":
                 r = hydrostatic(preset, spacing=0.00625 if full else 0.0125)
