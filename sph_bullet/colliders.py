@@ -353,10 +353,16 @@ class ColliderSet:
         return sph_distance(dist, c.cell, h, w, phi)
 
     # -- per step -------------------------------------------------------------------------
-    def update_poses(self, dt: float):
+    def update_poses(self, t: float):
+        """Read the poses of moving colliders at simulated time ``t``. A kinematic collider's
+        velocity is its pose change over the time since the previous read (the user sets the
+        pose for the time the next step starts at, as ``Simulation`` does for scripted motion)."""
         for c in self.colliders:
             if c.kinematic:
-                c.read_pose(dt)
+                elapsed = t - getattr(c, "_read_t", 0.0)
+                if elapsed > 0.0:
+                    c.read_pose(elapsed)
+                    c._read_t = t
             elif c.dynamic:
                 c.read_pose(velocity_from_engine=True)
 

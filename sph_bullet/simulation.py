@@ -204,8 +204,8 @@ class Simulation:
         s, t = self.state, self.timer
         with t("walls"):
             if self.motions:
-                self._move_kinematic(s.t + dt)
-            self.colliders.update_poses(dt)
+                self._move_kinematic(s.t)
+            self.colliders.update_poses(s.t)
             if len(self.colliders):
                 self.colliders.query(s.x, self.walls)
         if len(self.colliders):
@@ -276,6 +276,7 @@ class Simulation:
         return out
 
     def set_rigid_state(self, rs: np.ndarray):
+        """Poses and velocities from ``rigid_state`` (call after restoring ``state.t``)."""
         if rs.shape != (len(self.colliders), 13):
             raise ConfigError(f"--resume: the checkpoint holds {rs.shape[0]} colliders and "
                               f"bodies, the scene {len(self.colliders)}")
@@ -290,6 +291,7 @@ class Simulation:
                                      physicsClientId=self.client)
             c.read_pose()
             c.lin_vel, c.ang_vel = lv.copy(), av.copy()
+            c._read_t = self.state.t
 
     def run(self, duration: float, callback=None):
         """Advance ``duration`` seconds; ``callback(sim)`` after every step."""

@@ -126,3 +126,28 @@ def test_direct_mode_queries_only_broad_phase_candidates(client):
     far = np.all(sim.state.x > 2.5, axis=1).sum()
     assert far > 0
     assert sim.colliders.queries <= sim.state.n - far
+
+
+def test_kinematic_collider_moved_by_the_user_pushes_the_water():
+    """A paddle the user moves with resetBasePositionAndOrientation: its pose is read back each
+    step, its velocity is the pose change over the elapsed time, and no particle is left
+    inside it."""
+    import os
+    P = FluidParams.from_preset("wcsph", spacing=0.025, height=0.15)
+    sim = Simulation(P, [((0.0, 0.0, 0.0), (0.5, 0.25, 0.15))],
+                     domain=((-0.1, -0.1, -0.1), (1.1, 1.1, 1.0)))
+    sim.add_collider(os.path.join(URDF, "box_tank.urdf"), scale=0.5)
+    x0 = -0.03
+    paddle = sim.add_collider(os.path.join(URDF, "cube.urdf"), position=(x0, 0.25, 0.1),
+                              kinematic=True)
+    speed = 0.5  # m/s along +x, into the water
+    while sim.state.t < 0.2:
+        pos = (x0 + speed * sim.state.t, 0.25, 0.1)
+        pb.resetBasePositionAndOrientation(paddle.body, pos, (0, 0, 0, 1),
+                                           physicsClientId=sim.client)
+        sim.step(0.2 - sim.state.t)
+    s = sim.state
+    assert paddle.lin_vel[0] == pytest.approx(speed, rel=0.05)  # read back, not told
+    assert sim.walls.d[1].min() > 0.0  # nobody inside the moving paddle
+    assert sim.escaped == 0
+    sim.close()
