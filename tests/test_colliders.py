@@ -134,10 +134,10 @@ def test_kinematic_collider_moved_by_the_user_pushes_the_water():
     inside it."""
     import os
     P = FluidParams.from_preset("wcsph", spacing=0.025, height=0.15)
-    sim = Simulation(P, [((0.0, 0.0, 0.0), (0.5, 0.25, 0.15))],
+    sim = Simulation(P, [((0.12, 0.0, 0.0), (0.5, 0.5, 0.15))],
                      domain=((-0.1, -0.1, -0.1), (1.1, 1.1, 1.0)))
     sim.add_collider(os.path.join(URDF, "box_tank.urdf"), scale=0.5)
-    x0 = -0.03
+    x0 = 0.06
     paddle = sim.add_collider(os.path.join(URDF, "cube.urdf"), position=(x0, 0.25, 0.1),
                               kinematic=True)
     speed = 0.5  # m/s along +x, into the water
