@@ -149,5 +149,9 @@ def test_kinematic_collider_moved_by_the_user_pushes_the_water():
     s = sim.state
     assert paddle.lin_vel[0] == pytest.approx(speed, rel=0.05)  # read back, not told
     assert sim.walls.d[1].min() > 0.0  # nobody inside the moving paddle
+    face = x0 + speed * s.t + 0.05  # the paddle's front face pushes the water ahead of it
+    front = (s.x[:, 0] > face) & (s.x[:, 0] < face + 1.5 * P.spacing) \
+        & (np.abs(s.x[:, 1] - 0.25) < 0.04) & (s.x[:, 2] > 0.06) & (s.x[:, 2] < 0.14)
+    assert front.sum() >= 3 and s.v[front, 0].mean() > 0.5 * speed
     assert sim.escaped == 0
     sim.close()
