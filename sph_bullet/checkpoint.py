@@ -32,16 +32,36 @@ def scene_digest(path: str | None) -> str:
         return hashlib.sha256(f.read()).hexdigest()[:16]
 
 
-def save(path: str, sim, extra: dict | None = None) -> str:
-    """Write ``sim``'s state (and ``extra`` run bookkeeping, JSON-able) to ``path``."""
+PARTICLE_ARRAYS = ("x", "v", "a", "rho", "p", "ids")
+
+
+def _contents(sim, extra: dict | None = None) -> tuple[dict, dict]:
+    """(meta, arrays) of ``sim`` now: what a checkpoint holds (arrays are not copied)."""
     s = sim.state
-    bodies = sim.rigid_state()
     meta = {"format": FORMAT, "t": s.t, "steps": s.steps, "dt_prev": s.dt_prev,
             "mass": s.mass, "escaped": sim.escaped, "n": s.n,
             "substep_warned": sim.fluid.substep_warned,
             "scene": getattr(sim, "scene_digest", ""), "extra": extra or {}}
-    arrays = dict(x=s.x, v=s.v, a=s.a, rho=s.rho, p=s.p, ids=s.ids, a_prev=sim.fluid.a_prev,
-                  bodies=bodies)
+    arrays = {k: getattr(s, k) for k in PARTICLE_ARRAYS}
+    arrays.update(a_prev=sim.fluid.a_prev, bodies=sim.rigid_state())
+    return meta, arrays
+
+
+def _apply(sim, meta: dict, arrays: dict):
+    """Put (meta, arrays) from ``_contents`` back into ``sim``."""
+    s = sim.state
+    for k in PARTICLE_ARRAYS:
+        getattr(s, k)[:] = arrays[k]
+    sim.fluid.a_prev[:] = arrays["a_prev"]
+    s.t, s.steps, s.dt_prev = float(meta["t"]), int(meta["steps"]), float(meta["dt_prev"])
+    sim.escaped = int(meta["escaped"])
+    sim.fluid.substep_warned = bool(meta["substep_warned"])
+    sim.set_rigid_state(arrays["bodies"])
+
+
+def save(path: str, sim, extra: dict | None = None) -> str:
+    """Write ``sim``'s state (and ``extra`` run bookkeeping, JSON-able) to ``path``."""
+    meta, arrays = _contents(sim, extra)
     d = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(d):
         raise ConfigError(f"--checkpoint: directory {d} does not exist")
@@ -73,7 +93,7 @@ def read(path: str) -> tuple[dict, dict]:
                           f"({type(e).__name__})") from None
     if meta.get("format") != FORMAT:
         raise ConfigError(f"--resume: {path} is not a sph_bullet checkpoint")
-    need = ("x", "v", "a", "rho", "p", "ids", "a_prev", "bodies")
+    need = PARTICLE_ARRAYS + ("a_prev", "bodies")
     missing = [k for k in need if k not in arrays]
     if missing:
         raise ConfigError(f"--resume: {path} lacks {', '.join(missing)} (truncated?)")
@@ -93,31 +113,16 @@ def restore(path: str, sim) -> dict:
     s = sim.state
     if int(meta["n"]) != s.n:
         raise ConfigError(f"--resume: {path} holds {meta['n']} particles, the scene {s.n}")
-    for k in ("x", "v", "a", "rho", "p"):
-        getattr(s, k)[:] = z[k]
-    s.ids[:] = z["ids"]
-    sim.fluid.a_prev[:] = z["a_prev"]
-    s.t, s.steps, s.dt_prev = float(meta["t"]), int(meta["steps"]), float(meta["dt_prev"])
-    sim.escaped = int(meta["escaped"])
-    sim.fluid.substep_warned = bool(meta["substep_warned"])
-    sim.set_rigid_state(z["bodies"])
+    _apply(sim, meta, z)
     return meta["extra"]
 
 
 def snapshot(sim):
     """An in-memory copy of what ``save`` writes (taken every few steps by the CLI, so a
     failure can still save the last good state)."""
-    return (sim.state.copy(), sim.fluid.a_prev.copy(), sim.rigid_state(), sim.escaped,
-            sim.fluid.substep_warned)
+    meta, arrays = _contents(sim)
+    return meta, {name: arr.copy() for name, arr in arrays.items()}
 
 
 def restore_snapshot(sim, snap):
-    st, a_prev, rigid, escaped, warned = snap
-    s = sim.state
-    for k in ("x", "v", "a", "rho", "p", "ids"):
-        getattr(s, k)[:] = getattr(st, k)
-    s.t, s.steps, s.dt_prev = st.t, st.steps, st.dt_prev
-    sim.fluid.a_prev[:] = a_prev
-    sim.escaped = escaped
-    sim.fluid.substep_warned = warned
-    sim.set_rigid_state(rigid)
+    _apply(sim, *snap)

@@ -38,7 +38,7 @@ import numpy as np
 import pybullet as pb
 
 from .params import ConfigError
-from .kernels import cubic, poly6, wall_tables, wendland
+from .kernels import kernel_function, wall_tables
 from .walls import FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, sph_distance
 
 GRID_VERSION = 4  # bump when the cached grid contents change
@@ -120,6 +120,7 @@ class Collider:
     lin_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     ang_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     aabb_local: tuple | None = None
+    read_t: float = 0.0  # simulated time of the last pose read (kinematic velocity)
 
     def read_pose(self, dt: float | None = None, velocity_from_engine: bool = False):
         pos, q = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
@@ -347,10 +348,8 @@ class ColliderSet:
         if any(s.kind not in ("box", "sphere", "cylinder", "capsule") for s in c.shapes):
             return dist.copy()
         h = self.support
-        w = {"cubic": lambda r: cubic(r, h), "wendland": lambda r: wendland(r, h),
-             "poly6": lambda r: poly6(r * r, h)}[self.kernel]
         phi, _ = wall_tables(h, self.kernel, 2.0 * self.radius)
-        return sph_distance(dist, c.cell, h, w, phi)
+        return sph_distance(dist, c.cell, h, kernel_function(self.kernel, h), phi)
 
     # -- per step -------------------------------------------------------------------------
     def update_poses(self, t: float):
@@ -359,10 +358,10 @@ class ColliderSet:
         pose for the time the next step starts at, as ``Simulation`` does for scripted motion)."""
         for c in self.colliders:
             if c.kinematic:
-                elapsed = t - getattr(c, "_read_t", 0.0)
+                elapsed = t - c.read_t
                 if elapsed > 0.0:
                     c.read_pose(elapsed)
-                    c._read_t = t
+                    c.read_t = t
             elif c.dynamic:
                 c.read_pose(velocity_from_engine=True)
 

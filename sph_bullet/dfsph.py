@@ -223,7 +223,6 @@ class DFSPHSolver:
             np.divide(s.rho, P.rest_density, out=self.rho_n)
             dfsph_alpha(s.x, f.grid.nbr, f.grid.cnt, vol, P.h, kind, f.walls.ds, f.walls.g,
                         f.dphi, self.alpha)
-        self.k_acc[:] = 0.0
         with t("pressure"):
             self.iterations_divergence = self._solve(f, dt, False, P.divergence_tolerance)
         with t("forces"):

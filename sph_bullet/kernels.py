@@ -198,19 +198,25 @@ def _radial_table(w_of_r, h: float, spacing: float | None):
     return phi, dphi
 
 
+def kernel_function(name: str, h: float):
+    """``W(r)`` of the density kernel ``name`` ("poly6", "cubic", "wendland") as a Python
+    function of r (for tables and quadratures built once, not the hot path)."""
+    if name == "poly6":
+        return lambda r: poly6(r * r, h)
+    if name == "cubic":
+        return lambda r: cubic(r, h)
+    if name == "wendland":
+        return lambda r: wendland(r, h)
+    raise ValueError(f"unknown kernel {name!r}")
+
+
 def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
     """Tables ``(phi, dphi)`` over ``d in [0, h]`` for ``density_kernel`` in
     {"poly6", "cubic", "wendland"}, with ``dphi`` of the pressure kernel ("spiky" for poly6).
     ``spacing``: the ghost-lattice form for that particle spacing; None: the continuum form."""
+    phi, dphi = _radial_table(kernel_function(density_kernel, h), h, spacing)
     if density_kernel == "poly6":
-        phi, _ = _radial_table(lambda r: poly6(r * r, h), h, spacing)
         _, dphi = _radial_table(lambda r: spiky(r, h), h, spacing)
-    elif density_kernel == "cubic":
-        phi, dphi = _radial_table(lambda r: cubic(r, h), h, spacing)
-    elif density_kernel == "wendland":
-        phi, dphi = _radial_table(lambda r: wendland(r, h), h, spacing)
-    else:
-        raise ValueError(f"unknown kernel {density_kernel!r}")
     return np.ascontiguousarray(phi), np.ascontiguousarray(dphi)
 
 

@@ -291,7 +291,7 @@ class Simulation:
                                      physicsClientId=self.client)
             c.read_pose()
             c.lin_vel, c.ang_vel = lv.copy(), av.copy()
-            c._read_t = self.state.t
+            c.read_t = self.state.t
 
     def run(self, duration: float, callback=None):
         """Advance ``duration`` seconds; ``callback(sim)`` after every step."""

@@ -37,6 +37,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .neighbors import gather, gather_rows
+
 FAR = 1.0e30
 
 
@@ -63,52 +65,24 @@ class WallData:
         return self.d.shape[0]
 
     def reorder(self, order, scratch_d, scratch_v3):
+        """Put every per-particle row into ``order`` (the particles' new order)."""
         for c in range(self.count):
-            reorder_wall(self.d[c], self.n[c], self.v[c], order, scratch_d, scratch_v3)
-            reorder_scalar(self.ds[c], order, scratch_d)
-            reorder_rows(self.g[c], order, scratch_v3)
+            for arr in (self.d[c], self.ds[c]):
+                gather(arr, order, scratch_d)
+                arr[:] = scratch_d
+            for arr in (self.n[c], self.g[c], self.v[c]):
+                gather_rows(arr, order, scratch_v3)
+                arr[:] = scratch_v3
 
     def resize(self, n_colliders: int, n_particles: int):
         self.__init__(n_colliders, n_particles)
 
 
-@njit(parallel=True, cache=True)
-def reorder_rows(v, order, sv):
-    for i in prange(order.shape[0]):
-        for k in range(3):
-            sv[i, k] = v[order[i], k]
-    for i in prange(order.shape[0]):
-        for k in range(3):
-            v[i, k] = sv[i, k]
-
-
-@njit(parallel=True, cache=True)
-def reorder_scalar(d, order, sd):
-    for i in prange(order.shape[0]):
-        sd[i] = d[order[i]]
-    for i in prange(order.shape[0]):
-        d[i] = sd[i]
-
-
-@njit(parallel=True, cache=True)
-def reorder_wall(d, n, v, order, sd, sv):
-    m = order.shape[0]
-    for i in prange(m):
-        sd[i] = d[order[i]]
-    for i in prange(m):
-        d[i] = sd[i]
-    for i in prange(m):
-        for k in range(3):
-            sv[i, k] = n[order[i], k]
-    for i in prange(m):
-        for k in range(3):
-            n[i, k] = sv[i, k]
-    for i in prange(m):
-        for k in range(3):
-            sv[i, k] = v[order[i], k]
-    for i in prange(m):
-        for k in range(3):
-            v[i, k] = sv[i, k]
+@njit(cache=True, fastmath=True, inline="always")
+def _locate(g, n):
+    """Cell index and fraction of grid coordinate ``g`` (0 <= g <= n - 1) on an axis of n nodes."""
+    i = min(int(g), n - 2)
+    return i, g - i
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -149,28 +123,15 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
         g2 = (l2 - origin[2]) / cell
         if g0 < 0.0 or g1 < 0.0 or g2 < 0.0 or g0 > nx - 1 or g1 > ny - 1 or g2 > nz - 1:
             continue
-        i0 = min(int(g0), nx - 2)
-        i1 = min(int(g1), ny - 2)
-        i2 = min(int(g2), nz - 2)
-        f0 = g0 - i0
-        f1 = g1 - i1
-        f2 = g2 - i2
+        i0, f0 = _locate(g0, nx)
+        i1, f1 = _locate(g1, ny)
+        i2, f2 = _locate(g2, nz)
         # distance: the smallest of the 8 corner nodes' tangent planes, d_k + n_k.(x - x_k),
         # exact on faces and in concave edges (where trilinear interpolation of the kinked
-        # distance field halves it and contacts would shove particles into the fluid)
+        # distance field halves it and contacts would shove particles into the fluid);
+        # grad d: the normal of that nearest plane (on a concave edge's bisector, where d has a
+        # kink, one of the two faces; a soft-min blend was measured worse)
         dd = 1.0e30
-        for c in range(8):
-            a = c & 1
-            b = (c >> 1) & 1
-            e = (c >> 2) & 1
-            pk = dist[i0 + a, i1 + b, i2 + e] + cell * (
-                normal[i0 + a, i1 + b, i2 + e, 0] * (f0 - a)
-                + normal[i0 + a, i1 + b, i2 + e, 1] * (f1 - b)
-                + normal[i0 + a, i1 + b, i2 + e, 2] * (f2 - e))
-            if pk < dd:
-                dd = pk
-        # grad d: the normal of the nearest tangent plane (on a concave edge's bisector, where
-        # d has a kink, one of the two faces; a soft-min blend was measured worse)
         ds = 0.0
         q0 = 0.0  # grad of the trilinear correction, per cell
         q1 = 0.0
@@ -178,7 +139,6 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
         p0 = 0.0
         p1 = 0.0
         p2 = 0.0
-        ws = 0.0
         m0 = 0.0
         m1 = 0.0
         m2 = 0.0
@@ -192,8 +152,8 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
             n1 = normal[i0 + a, i1 + b, i2 + e, 1]
             n2 = normal[i0 + a, i1 + b, i2 + e, 2]
             pk = dk + cell * (n0 * (f0 - a) + n1 * (f1 - b) + n2 * (f2 - e))
-            if pk == dd and ws == 0.0:
-                ws = 1.0
+            if pk < dd:
+                dd = pk
                 p0 = n0
                 p1 = n1
                 p2 = n2
@@ -271,12 +231,9 @@ def _trilinear(f, g0, g1, g2, outside):
     nx, ny, nz = f.shape
     if g0 < 0.0 or g1 < 0.0 or g2 < 0.0 or g0 > nx - 1 or g1 > ny - 1 or g2 > nz - 1:
         return outside
-    i0 = min(int(g0), nx - 2)
-    i1 = min(int(g1), ny - 2)
-    i2 = min(int(g2), nz - 2)
-    f0 = g0 - i0
-    f1 = g1 - i1
-    f2 = g2 - i2
+    i0, f0 = _locate(g0, nx)
+    i1, f1 = _locate(g1, ny)
+    i2, f2 = _locate(g2, nz)
     s = 0.0
     for c in range(8):
         a = c & 1
