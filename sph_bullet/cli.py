@@ -1,4 +1,4 @@
-"""The ``sph-bullet`` command line: run, play, bench, validate.
+"""The ``sph-bullet`` command line: run, play, bench, validate, sweep.
 
 Exit codes: 0 done, 2 bad input (one clear line on stderr), 1 a failure during the run (one
 clear line; the last good state is saved as a checkpoint and the recording is flushed), 130
@@ -224,6 +224,35 @@ def cmd_validate(a) -> int:
     return 0 if result["passed"] else 1
 
 
+def _numbers(text: str, what: str):
+    try:
+        vals = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UsageError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if not vals or any(not (math.isfinite(v) and v > 0) for v in vals):
+        raise UsageError(f"{what}: expected positive numbers, got {text!r}")
+    return vals
+
+
+def cmd_sweep(a) -> int:
+    from .sweep import plot, sweep, table
+    if not os.path.isfile(a.scene):
+        raise UsageError(f"scene file not found: {a.scene}")
+    if a.workers is not None and a.workers < 1:
+        raise UsageError(f"--workers: must be at least 1, got {a.workers}")
+    report = sweep(a.scene, workers=a.workers, dask=a.dask,
+                   densities=_numbers(a.densities, "--densities") if a.densities else None,
+                   sizes=_numbers(a.sizes, "--sizes") if a.sizes else None,
+                   duration=_numbers(str(a.duration), "--duration")[0] if a.duration else None)
+    if a.plot:
+        report["plot"] = plot(report, a.plot)
+    if a.json:
+        print(json.dumps(report, default=lambda v: None))
+    else:
+        print(table(report))
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="sph-bullet", description="SPH water for PyBullet scenes")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -252,7 +281,16 @@ def build_parser():
     v.add_argument("--full", action="store_true", help="full resolution (slow)")
     v.add_argument("--json", action="store_true")
     v.add_argument("--plot", metavar="DIR")
-    for s in (r, p, b, v):
+    w = sub.add_parser("sweep", help="sink or float: bodies over densities and sizes")
+    w.add_argument("scene", help="a scene with a [sweep] table (scenes/sink_or_float.toml)")
+    w.add_argument("--json", action="store_true")
+    w.add_argument("--plot", metavar="DIR", help="write a PNG of the study here")
+    w.add_argument("--workers", type=int, help="parallel processes (default: the scene's)")
+    w.add_argument("--dask", metavar="ADDRESS", help="run the cases on a Dask scheduler")
+    w.add_argument("--densities", metavar="R,R,..", help="density ratios (override the scene)")
+    w.add_argument("--sizes", metavar="N,N,..", help="sizes in spacings (override the scene)")
+    w.add_argument("--duration", type=float, help="simulated seconds per case")
+    for s in (r, p, b, v, w):
         s.add_argument("--debug", action="store_true", help="show tracebacks")
     return ap
 
@@ -268,7 +306,7 @@ def main(argv=None) -> int:
         f"sph-bullet: warning: {msg}", file=sys.stderr)
     try:
         return {"run": cmd_run, "play": cmd_play, "bench": cmd_bench,
-                "validate": cmd_validate}[a.cmd](a)
+                "validate": cmd_validate, "sweep": cmd_sweep}[a.cmd](a)
     except (ConfigError, UsageError) as e:
         if a.debug:
             raise

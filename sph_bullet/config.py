@@ -62,6 +62,28 @@ class BodyConfig:
     angular_velocity: tuple = (0.0, 0.0, 0.0)
     restitution: float = 0.0
     friction: float = 0.0
+    hold: float = 0.0  # s: kept at its initial pose until then (the water settles around it)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The sink-or-float study (``sph-bullet sweep``): one run per (density ratio, size).
+
+    densities  body density / rho0
+    sizes      box edge in particle spacings
+    urdf       the body (a unit-scaled box: its size is set by ``scale``), default cube.urdf
+    center     (x, y) of the body, m; its initial draft is Archimedes' (floaters) or just
+               submerged (sinkers), held for ``hold`` s while the water settles
+    duration   simulated seconds per case
+    workers    parallel processes (0: one per two cores)
+    """
+    densities: tuple = (0.25, 0.5, 0.75, 0.9, 1.1, 1.5, 2.5)
+    sizes: tuple = (2.0, 4.0, 6.0, 8.0, 10.0)
+    urdf: str = ""
+    center: tuple = (0.0, 0.0)
+    hold: float = 0.6
+    duration: float = 3.0
+    workers: int = 0
 
 
 @dataclass(frozen=True)
@@ -84,6 +106,8 @@ class SceneConfig:
     bodies: tuple = ()
     output: OutputConfig = field(default_factory=OutputConfig)
     collider_resolution: float = 0.0
+    settle: float = 0.0  # s: the fluid's gravity is ramped in over this time (0: at once)
+    sweep: SweepConfig | None = None
 
     @property
     def n_particles(self) -> int:
@@ -168,11 +192,12 @@ class _Reader:
 
 
 TOP_KEYS = ("name", "duration", "gravity", "domain", "fluid", "collider", "body", "output",
-            "collider_resolution")
+            "collider_resolution", "settle", "sweep")
+SWEEP_KEYS = ("densities", "sizes", "urdf", "center", "hold", "duration", "workers")
 COLLIDER_KEYS = ("urdf", "name", "position", "orientation", "scale", "restitution", "friction",
                  "penetration_only", "kinematic", "mode", "motion")
 BODY_KEYS = ("urdf", "name", "position", "orientation", "scale", "density", "velocity",
-             "angular_velocity", "restitution", "friction")
+             "angular_velocity", "restitution", "friction", "hold")
 
 
 def load_scene(path: str, duration: float | None = None, out: str | None = None) -> SceneConfig:
@@ -292,7 +317,37 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
             velocity=R.vector(b, "velocity", pre, default=(0, 0, 0)),
             angular_velocity=R.vector(b, "angular_velocity", pre, default=(0, 0, 0)),
             restitution=R.number(b, "restitution", pre, default=0.0, lo=0.0, hi=1.0),
-            friction=R.number(b, "friction", pre, default=0.0, lo=0.0)))
+            friction=R.number(b, "friction", pre, default=0.0, lo=0.0),
+            hold=R.number(b, "hold", pre, default=0.0, lo=0.0)))
+    sweep = None
+    if "sweep" in data:
+        w = data["sweep"]
+        if not isinstance(w, dict):
+            raise R.err("sweep", "must be a table")
+        R.check_keys(w, SWEEP_KEYS, "sweep")
+
+        def positive_list(key, default):
+            v = w.get(key, default)
+            if (not isinstance(v, list) or not v or any(
+                    isinstance(x, bool) or not isinstance(x, (int, float)) or not x > 0
+                    for x in v)):
+                raise R.err(f"sweep.{key}", f"must be a non-empty list of positive numbers, "
+                                            f"got {v!r}")
+            return tuple(float(x) for x in v)
+
+        urdf = R.file(w, "urdf", "sweep") if "urdf" in w else os.path.join(
+            os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "urdf", "cube.urdf")
+        center = R.vector(w, "center", "sweep", default=(
+            0.5 * (dmin[0] + dmax[0]), 0.5 * (dmin[1] + dmax[1])), length=2, allow=(2,))
+        workers = R.number(w, "workers", "sweep", default=0, lo=0)
+        if workers != int(workers):
+            raise R.err("sweep.workers", f"must be a whole number, got {workers}")
+        sweep = SweepConfig(densities=positive_list("densities", list(SweepConfig.densities)),
+                            sizes=positive_list("sizes", list(SweepConfig.sizes)), urdf=urdf,
+                            center=center, hold=R.number(w, "hold", "sweep", default=0.6, lo=0.0),
+                            duration=R.number(w, "duration", "sweep", default=3.0, lo=0.0,
+                                              strict_lo=True),
+                            workers=int(workers))
     o = data.get("output", {})
     if not isinstance(o, dict):
         raise R.err("output", "must be a table")
@@ -305,10 +360,11 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
     output = OutputConfig(rerun=rr, fps=R.number(o, "fps", "output", default=50.0, lo=0.0,
                                                  strict_lo=True))
     res = R.number(data, "collider_resolution", "", default=0.0, lo=0.0)
+    settle = R.number(data, "settle", "", default=0.0, lo=0.0)
     scene = SceneConfig(name=name, path=path, duration=dur, gravity=gravity, domain_min=dmin,
                         domain_max=dmax, fluid=fluid, blocks=tuple(blocks),
                         colliders=tuple(colliders), bodies=tuple(bodies), output=output,
-                        collider_resolution=res)
+                        collider_resolution=res, settle=settle, sweep=sweep)
     n = scene.n_particles
     if n > MAX_PARTICLES:
         raise R.err("fluid.spacing", f"{n:,} particles exceed the limit of {MAX_PARTICLES:,} "

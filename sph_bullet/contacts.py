@@ -73,3 +73,29 @@ def resolve_contacts(x, v, wall_d, wall_ds, wall_n, wall_v, c, radius, restituti
         impulse[i, 1] = -m * dvy
         impulse[i, 2] = -m * dvz
     return count
+
+
+@njit(cache=True)
+def contact_wrench(x, impulse, wall_n, c, radius, dt, com, out):
+    """Force and torque about ``com`` from this step's contact impulses on collider ``c``.
+
+    Each particle's impulse ``J_i = -m dv_i`` acts at its contact point ``x_i - r n_i``;
+    ``out[0:3] = sum J_i / dt`` (N), ``out[3:6] = sum (x_i - r n_i - com) x J_i / dt`` (N m).
+    """
+    for k in range(6):
+        out[k] = 0.0
+    for i in range(x.shape[0]):
+        jx = impulse[i, 0]
+        jy = impulse[i, 1]
+        jz = impulse[i, 2]
+        if jx == 0.0 and jy == 0.0 and jz == 0.0:
+            continue
+        px = x[i, 0] - radius * wall_n[c, i, 0] - com[0]
+        py = x[i, 1] - radius * wall_n[c, i, 1] - com[1]
+        pz = x[i, 2] - radius * wall_n[c, i, 2] - com[2]
+        out[0] += jx / dt
+        out[1] += jy / dt
+        out[2] += jz / dt
+        out[3] += (py * jz - pz * jy) / dt
+        out[4] += (pz * jx - px * jz) / dt
+        out[5] += (px * jy - py * jx) / dt

@@ -79,7 +79,7 @@ def dfsph_alpha(x, nbr, cnt, vol, h, kind, wall_d, wall_n, dphi, alpha):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, wall_v, dphi,
-                    dt, density_mode, k_out, k_acc):
+                    dt, density_mode, k_out):
     """Predicted error per particle -> stiffness ``k``; returns the mean error.
 
     density_mode: err = rho~ + dt div - 1 (clamped >= 0), k = err alpha / dt^2;
@@ -117,7 +117,6 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
             err = max(div, 0.0)
             kk = err * alpha[i] / dt
         k_out[i] = kk
-        k_acc[i] += kk
         total += err
     return total / max(n, 1)
 
@@ -192,6 +191,8 @@ class DFSPHSolver:
             self.k_acc = np.zeros(n)
             self.rho_n = np.zeros(n)
             self.zero_p = np.zeros(n)
+            self.k_div = np.zeros(n)
+            self.p_wall = np.zeros(n)  # pressure of both solves: the walls' reaction
         return self
 
     def _solve(self, f, dt, density_mode: bool, tol: float) -> int:
@@ -202,7 +203,7 @@ class DFSPHSolver:
         while True:
             err = dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.rho_n,
                                   self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
-                                  density_mode, self.k, self.k_acc)
+                                  density_mode, self.k)
             if density_mode:
                 self.last_density_error = err
             done = err <= tol and it >= (2 if density_mode else 1)
@@ -210,11 +211,13 @@ class DFSPHSolver:
                 return it
             dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.k, f.walls.ds,
                         f.walls.g, f.dphi, dt)
+            self.k_acc += self.k  # what was applied (the last, unapplied k is not counted)
             it += 1
 
     def advance(self, f, dt: float):
         P, s, t = self.params, f.state, f.timer
         self._buffers(f)
+        self.k_acc[:] = 0.0
         kind = KERNEL_NAMES[P.kernel]
         vol = s.mass / P.rest_density
         with t("density"):
@@ -230,8 +233,11 @@ class DFSPHSolver:
                          kind, VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
                          P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
                          f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a)
+            f.wall_hydrostatic(s.a)
+            f.wall_viscosity(s.a)
         with t("integration"):
             kick_drift(s.x, s.v, s.a, dt, True, False)
+        self.k_div[:] = self.k_acc  # the walls' reaction counts both solves
         self.k_acc[:] = 0.0  # the output pressure is the density solve's (see below)
         with t("pressure"):
             self.iterations_density = self._solve(f, dt, True, P.density_tolerance)
@@ -240,3 +246,5 @@ class DFSPHSolver:
         # the pressure the solves applied, for output and the walls' reaction:
         # k = p rho0 / rho^2 for the symmetric form, so p ~ k_acc rho^2 / rho0 (per step)
         np.multiply(self.k_acc, s.rho * s.rho / P.rest_density, out=s.p)
+        self.k_div += self.k_acc
+        np.multiply(self.k_div, s.rho * s.rho / P.rest_density, out=self.p_wall)

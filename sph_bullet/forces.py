@@ -24,6 +24,18 @@ gradient is ``grad Phi = Phi'(d) n`` and::
     seed:  f_i += -p_i Phi'_spiky(d) n            wcsph:  a_i += -2 p_i/rho_i^2 rho0 Phi'(d) n
 
 ``Phi' < 0`` so a positive pressure pushes away from the wall.
+
+Hydrostatic wall pressure (wcsph, dfsph; ``fluid.wall_pressure = "hydrostatic"``, the default):
+the mirrored pressure is extrapolated across the wall, ``p_b = p_i + rho0 G.(x_b - x_i)`` with
+``G = g`` (Adami, Hu & Adams 2012, eq. 27, walls at rest), which adds the pressure-independent
+term ``a_i += M G`` with ``M = sum_b V_b W'(r)/r u u^T`` (``u = x_i - x_b``); over the ghost
+lattice of a plane ``M = M_nn n n^T - Phi (I - n n^T)`` (``kernels.wall_moment_table``; the
+tangential moment is exactly ``-Phi``). With the full continuation the reaction on a body is
+``-int_body grad p~ dV``, Archimedes' force, edges included (the kernel-smoothed ``p~`` of a
+linear field is the field). Measured (a 0.2 m box held half
+submerged, spacing 0.02 m): with ``p_b = p_i`` the force on it was 18% above rho0 g V_sub, because
+the mirrored pressure is that of particles up to 2 s below the face, and particles crowded
+against walls held by contacts; see ``tests/test_bodies.py`` for the figures with it.
 """
 from __future__ import annotations
 
@@ -208,13 +220,80 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
         a[i, 2] = az + g[2]
 
 
-@njit(cache=True, fastmath=True)
-def wall_pressure_force(x, p, rho, m, h, rho0, seed, wall_d, wall_n, dphi, c, com, out):
-    """Force and torque about ``com`` that collider ``c`` receives from the fluid's pressure.
+@njit(cache=True, fastmath=True, inline="always")
+def _hydro(wall_n, c, i, d, phi, mnn, G, h, mode):
+    """Hydrostatic wall acceleration ``M G`` of one collider, ``M = M_nn n^n^ - Phi (I - n^n^)``
+    (mode 2), its normal part only (mode 1), or none (mode 0)."""
+    if mode == 0:
+        return 0.0, 0.0, 0.0
+    nx = wall_n[c, i, 0]
+    ny = wall_n[c, i, 1]
+    nz = wall_n[c, i, 2]
+    nn = nx * nx + ny * ny + nz * nz
+    if nn <= 0.0:
+        return 0.0, 0.0, 0.0
+    mt = -table_lookup(phi, d, h) if mode == 2 else 0.0
+    s = (table_lookup(mnn, d, h) - mt) * (G[0] * nx + G[1] * ny + G[2] * nz) / nn
+    return mt * G[0] + s * nx, mt * G[1] + s * ny, mt * G[2] + s * nz
 
-    The reaction of the wall terms above: ``F = -sum_i m a_i^wall``, applied at the contact
-    point ``x_i - d n``. Writes ``out[0:3]`` (force, N) and ``out[3:6]`` (torque, N m).
+
+@njit(parallel=True, cache=True, fastmath=True)
+def wall_hydrostatic(wall_d, wall_n, phi, mnn, G, h, modes, a):
+    """``a_i += sum_c M_c G``: the hydrostatic part of the mirrored wall pressure."""
+    n_walls = wall_d.shape[0]
+    for i in prange(a.shape[0]):
+        for c in range(n_walls):
+            d = wall_d[c, i]
+            if d < h:
+                hx, hy, hz = _hydro(wall_n, c, i, d, phi, mnn, G, h, modes[c])
+                a[i, 0] += hx
+                a[i, 1] += hy
+                a[i, 2] += hz
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, alpha, c0, h, rho0):
+    """Artificial viscosity against the wall's ghost lattice (at the wall's velocity), normal
+    part, approaching only: ``a = alpha c0 (h/2) 2 rho0/(rho_i + rho0) K_nn(d) (u.n^) n^``."""
+    nx = wall_n[c, i, 0]
+    ny = wall_n[c, i, 1]
+    nz = wall_n[c, i, 2]
+    nn = nx * nx + ny * ny + nz * nz
+    if nn <= 0.0:
+        return 0.0, 0.0, 0.0
+    un = ((v[i, 0] - wall_v[c, i, 0]) * nx + (v[i, 1] - wall_v[c, i, 1]) * ny
+          + (v[i, 2] - wall_v[c, i, 2]) * nz)
+    if un >= 0.0:
+        return 0.0, 0.0, 0.0
+    s = alpha * c0 * 0.5 * h * 2.0 * rho0 / (rho[i] + rho0) * table_lookup(knn, d, h) * un / nn
+    return s * nx, s * ny, s * nz
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def wall_viscosity(v, rho, wall_d, wall_n, wall_v, knn, alpha, c0, h, rho0, a):
+    """``a_i += `` the walls' artificial viscosity (``_wall_visc``) for every collider."""
+    n_walls = wall_d.shape[0]
+    for i in prange(a.shape[0]):
+        for c in range(n_walls):
+            d = wall_d[c, i]
+            if d < h:
+                hx, hy, hz = _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, alpha, c0, h, rho0)
+                a[i, 0] += hx
+                a[i, 1] += hy
+                a[i, 2] += hz
+
+
+@njit(cache=True, fastmath=True)
+def wall_reaction(x, v, p, rho, m, h, rho0, seed, wall_d, wall_n, wall_v, phi, dphi, mnn, knn,
+                  G, mode, alpha, c0, c, com, out):
+    """Force and torque about ``com`` that collider ``c`` receives from the fluid.
+
+    The reaction of every wall term above (pressure; the hydrostatic term when ``mnn`` is not
+    empty; the walls' artificial viscosity when ``knn`` is not empty): ``F = -sum_i m a_i^wall``,
+    applied at the contact point ``x_i - d n``. Writes ``out[0:3]`` (N) and ``out[3:6]`` (N m).
     """
+    hydro = mnn.shape[0] > 1 and mode > 0
+    visc = knn.shape[0] > 1
     fx = 0.0
     fy = 0.0
     fz = 0.0
@@ -236,6 +315,16 @@ def wall_pressure_force(x, p, rho, m, h, rho0, seed, wall_d, wall_n, dphi, c, co
         gx = -m * s * nx
         gy = -m * s * ny
         gz = -m * s * nz
+        if hydro:
+            hx, hy, hz = _hydro(wall_n, c, i, d, phi, mnn, G, h, mode)
+            gx -= m * hx
+            gy -= m * hy
+            gz -= m * hz
+        if visc:
+            hx, hy, hz = _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, alpha, c0, h, rho0)
+            gx -= m * hx
+            gy -= m * hy
+            gz -= m * hz
         px = x[i, 0] - d * nx - com[0]
         py = x[i, 1] - d * ny - com[1]
         pz = x[i, 2] - d * nz - com[2]

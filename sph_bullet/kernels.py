@@ -220,6 +220,42 @@ def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
     return np.ascontiguousarray(phi), np.ascontiguousarray(dphi)
 
 
+def wall_moment_table(h: float, density_kernel: str, spacing: float) -> np.ndarray:
+    """``M_nn(d)`` over ``d in [0, h]``: the normal-normal moment of the ghost lattice,
+    ``sum_b V_b (u.n)^2 W'(r)/r`` with ``u = x_i - x_b`` (-1/2 of the full-space -I at d = 0).
+
+    Layer-averaged as ``wall_tables``: a plane at normal distance z contributes
+    ``s z^2 2 pi int_z^h W'(r) dr = -2 pi s z^2 W(z)``, so ``M_nn(d) = -2 pi s sum_k z_k^2 W(z_k)``.
+    It weighs the hydrostatic part of the mirrored wall pressure (``forces.wall_hydrostatic``)."""
+    w = kernel_function(density_kernel if density_kernel != "poly6" else "cubic", h)
+    d = np.linspace(0.0, h, WALL_TABLE_N)
+    out = np.zeros_like(d)
+    for k in range(int(math.ceil(h / spacing)) + 1):
+        z = d + spacing * (0.5 + k)
+        out -= spacing * 2.0 * PI * np.array([w(zi) if zi < h else 0.0 for zi in z]) * z * z
+    return np.ascontiguousarray(out)
+
+
+def wall_viscosity_table(h: float, density_kernel: str, spacing: float) -> np.ndarray:
+    """``K_nn(d)`` over ``d in [0, h]``: the ghost lattice's ``sum_b V_b (u.n)^2 W'(r)/r /
+    (r^2 + eta^2)`` (``eta^2 = 0.01 (h/2)^2``, as the artificial viscosity), for the walls'
+    artificial viscosity (``forces.wall_viscosity``). A plane at normal distance z contributes
+    ``2 pi s z^2 int_z^h W'(r) / (r^2 + eta^2) dr``."""
+    w = kernel_function(density_kernel if density_kernel != "poly6" else "cubic", h)
+    eta2 = 0.01 * (0.5 * h) ** 2
+    d = np.linspace(0.0, h, WALL_TABLE_N)
+    out = np.zeros_like(d)
+    for k in range(int(math.ceil(h / spacing)) + 1):
+        for m, dm in enumerate(d):
+            z = dm + spacing * (0.5 + k)
+            if z >= h:
+                continue
+            r = np.linspace(z, h, 801)
+            dw = np.gradient(np.array([w(ri) for ri in r]), r)
+            out[m] += 2.0 * PI * spacing * z * z * np.trapezoid(dw / (r * r + eta2), r)
+    return np.ascontiguousarray(out)
+
+
 @njit(cache=True, fastmath=True, inline="always")
 def table_lookup(table, d, h):
     """Linear interpolation of a table over [0, h]; 0 beyond h, table[0] for d <= 0."""

@@ -82,6 +82,10 @@ class FluidParams:
     density_tolerance  DFSPH mean density error tolerance (relative)
     divergence_tolerance DFSPH divergence tolerance (relative, per second)
     max_iterations     DFSPH iteration cap per solve
+    wall_pressure      "hydrostatic": the walls mirror the particle's pressure plus the
+                       hydrostatic difference across the wall (Adami et al. 2012; floating bodies
+                       obey Archimedes); "mirror": the particle's own pressure (p_b = p_i).
+                       The seed preset always mirrors (the report's method)
     """
 
     preset: str = "wcsph"
@@ -108,6 +112,7 @@ class FluidParams:
     divergence_tolerance: float = 0.01
     max_iterations: int = 100
     clamp_negative_pressure: bool = True
+    wall_pressure: str = "hydrostatic"
     height: float = 1.0
     gravity: float = 9.81
     # derived (not settable)
@@ -144,6 +149,8 @@ class FluidParams:
             bad("kernel", f"preset {self.preset} needs 'cubic' or 'wendland'")
         if self.neighbor_search not in ("hash", "cells"):
             bad("neighbor_search", f"must be 'hash' or 'cells', got {self.neighbor_search!r}")
+        if self.wall_pressure not in ("hydrostatic", "mirror"):
+            bad("wall_pressure", f"must be 'hydrostatic' or 'mirror', got {self.wall_pressure!r}")
         if self.integrator not in INTEGRATORS:
             bad("integrator", f"unknown integrator {self.integrator!r}"
                 f"{suggest(str(self.integrator), INTEGRATORS)}; choose euler or leapfrog")

@@ -126,6 +126,33 @@ def read_particles(path: str):
     return np.array(ts), [frames[t] for t in ts]
 
 
+def read_column(path: str, entity: str, component: str):
+    """(times (F,), values list) of one component column (e.g. ``"translation"``,
+    ``"scalars"``) of ``entity`` (e.g. ``"bodies/box"``, ``"stats/force/box"``), in time order."""
+    from rerun.chunk import RrdReader
+    import pyarrow as pa
+
+    want = "/" + entity.strip("/")
+    rows = {}
+    for ch in RrdReader(path).store().stream().to_chunks():
+        if str(ch.entity_path) != want:
+            continue
+        rb = ch.to_record_batch()
+        names = rb.schema.names
+        tcols = [n for n in names if n.endswith("sim_time")]
+        vcols = [n for n in names if n.endswith(component) or f":{component}" in n]
+        if not tcols or not vcols:
+            continue
+        col = rb.column(tcols[0])
+        if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
+            col = col.cast(pa.int64())
+        for t, v in zip(col.to_pylist(), rb.column(vcols[0]).to_pylist()):
+            if v is not None:
+                rows[t / 1e9] = v
+    ts = sorted(rows)
+    return np.array(ts), [rows[t] for t in ts]
+
+
 def summary(path: str) -> dict:
     """Frames, particle count and time span of a recording, read from the file."""
     times, pos = read_particles(path)

@@ -21,8 +21,8 @@ import pybullet as pb
 
 from .colliders import ColliderSet
 from .config import BodyConfig, ColliderConfig, SceneConfig, load_scene
-from .contacts import resolve_contacts
-from .forces import wall_pressure_force
+from .contacts import contact_wrench, resolve_contacts
+from .forces import wall_reaction
 from .params import ConfigError, FluidParams
 from .solver import FluidSolver
 from .state import FluidState, sample_block
@@ -95,7 +95,12 @@ class Simulation:
         self.escaped = 0
         self.motions: dict[int, tuple] = {}
         self.bodies: list = []  # (collider index, mass)
-        self.body_force = {}
+        self.wrench = np.zeros((0, 6))  # (C, 6) force (N) and torque (N m) of the fluid
+        self._contact = np.zeros((0, 6))  # per collider, last step: the contact part of it
+        self.impulse_total = np.zeros((0, 3))  # (C, 3) impulse the fluid gave each, N s
+        self.measure_wall_forces = False  # static colliders too (diagnostics, tests)
+        self.settle = 0.0  # s: the fluid's gravity ramps in over this time (bodies: use hold)
+        self.hold: dict[int, tuple] = {}  # collider index -> (release time, position, quat)
         self._impulse = np.zeros_like(self.state.x)
         self.contacts = 0
         self.max_density_error = 0.0
@@ -113,6 +118,7 @@ class Simulation:
                   scene.gravity, (scene.domain_min, scene.domain_max),
                   scene.collider_resolution, scene.name)
         sim.scene = scene
+        sim.settle = scene.settle
         from .checkpoint import scene_digest
         sim.scene_digest = scene_digest(scene.path) if getattr(scene, "path", "") else ""
         for k, c in enumerate(scene.colliders):
@@ -123,6 +129,13 @@ class Simulation:
 
     def _resize_walls(self):
         self.walls.resize(len(self.colliders), self.state.n)
+        self.walls.hydro[:] = {"hydrostatic": 2, "mirror": 0}[self.params.wall_pressure]
+        nc = len(self.colliders)
+        for name, cols in (("wrench", 6), ("_contact", 6), ("impulse_total", 3)):
+            old = getattr(self, name)
+            new = np.zeros((nc, cols))
+            new[:len(old)] = old[:nc]
+            setattr(self, name, new)
 
     def add_collider(self, urdf: str, **kw):
         """Load a static or kinematic collider from a URDF (see ``ColliderSet.load``)."""
@@ -145,12 +158,16 @@ class Simulation:
         return self.add_body(b.urdf, name=b.name or None, position=b.position,
                              orientation=b.orientation, scale=b.scale, density=b.density,
                              velocity=b.velocity, angular_velocity=b.angular_velocity,
-                             restitution=b.restitution, friction=b.friction, where=where)
+                             restitution=b.restitution, friction=b.friction, hold=b.hold,
+                             where=where)
 
     def add_body(self, urdf: str, name=None, position=(0, 0, 0), orientation=(0, 0, 0),
                  scale=1.0, density=500.0, velocity=(0, 0, 0), angular_velocity=(0, 0, 0),
-                 restitution=0.0, friction=0.0, where="body"):
-        """A dynamic rigid body, two-way coupled: mass = density x collision volume."""
+                 restitution=0.0, friction=0.0, hold=0.0, where="body"):
+        """A dynamic rigid body, two-way coupled: mass = density x collision volume.
+
+        ``hold`` > 0 keeps it fixed at its initial pose until that simulated time (the water
+        settles around it first); the fluid's force on it is still measured meanwhile."""
         from .colliders import check_urdf
         check_urdf(urdf, where)
         if not density > 0:
@@ -179,8 +196,38 @@ class Simulation:
         pb.resetBaseVelocity(body, list(velocity), list(angular_velocity),
                              physicsClientId=self.client)
         self.bodies.append((len(self.colliders) - 1, mass))
+        if hold > 0:
+            self.hold[len(self.colliders) - 1] = (float(hold), list(position), list(orientation))
         self._resize_walls()
+        self.remove_fluid_inside(len(self.colliders) - 1, 0.5 * self.params.radius)
         return col
+
+    def remove_fluid_inside(self, ci: int | None = None, clearance: float = 0.0) -> int:
+        """Drop the particles whose centre lies inside collider ``ci`` (every collider when
+        None), or closer than ``clearance`` to its surface, before the first step: a body placed
+        in a block of fluid displaces it instead of being shot out by overlapping particles.
+        Returns how many were removed; the mass budget (``n0``, ``mass0``) follows."""
+        s = self.state
+        if s.steps:
+            raise ConfigError("remove_fluid_inside: only before the first step")
+        if not len(self.colliders) or not s.n:
+            return 0
+        self.colliders.update_poses(s.t)
+        self.colliders.query(s.x, self.walls)
+        rows = range(len(self.colliders)) if ci is None else [ci]
+        keep = np.ones(s.n, bool)
+        for c in rows:
+            keep &= self.walls.d[c] >= clearance
+        removed = int(s.n - keep.sum())
+        if removed:
+            self.state = FluidState.from_positions(s.x[keep], s.mass, self.params.rest_density,
+                                                   v=s.v[keep])
+            self.n0, self.mass0 = self.state.n, s.mass * self.state.n
+            self._impulse = np.zeros_like(self.state.x)
+            self.fluid = FluidSolver(self.params, self.state, self.gravity, self.walls,
+                                     self.timer)
+        self._resize_walls()
+        return removed
 
     # -- stepping -------------------------------------------------------------------------
     def _move_kinematic(self, t: float):
@@ -202,6 +249,10 @@ class Simulation:
 
     def _substep(self, dt: float):
         s, t = self.state, self.timer
+        if self.settle > 0.0:
+            # gravity ramp 0.5 (sin((t/T - 0.5) pi) + 1) (Adami, Hu & Adams 2012, sec. 6)
+            f = 0.5 * (math.sin((min(s.t / self.settle, 1.0) - 0.5) * math.pi) + 1.0)
+            self.fluid.g[:] = f * self.gravity
         with t("walls"):
             if self.motions:
                 self._move_kinematic(s.t)
@@ -216,32 +267,50 @@ class Simulation:
                         s.x, s.v, self.walls.d, self.walls.ds, self.walls.n, self.walls.v, ci,
                         self.contact_distance, c.restitution, c.friction, c.penetration_only, dt,
                         s.mass, self._impulse)
-                    if c.dynamic:
-                        self.body_force[ci] = self._impulse.sum(axis=0) / dt
+                    if c.dynamic or self.measure_wall_forces:
+                        contact_wrench(s.x, self._impulse, self.walls.n, ci,
+                                       self.contact_distance, dt, c.pos, self._contact[ci])
         self.fluid.step(dt)
-        if self.bodies:
+        if self.bodies or self.measure_wall_forces:
             with t("coupling"):
                 self._couple(dt)
         self._guard()
 
     def _couple(self, dt: float):
-        """Pressure (and contact) forces of the fluid on each dynamic body, then step them."""
+        """The fluid's force and torque on each dynamic body (wall pressure + contact impulses,
+        the exact reaction of what the particles received this step), to PyBullet, which then
+        steps the bodies. With ``measure_wall_forces`` static colliders are measured too."""
         s, P = self.state, self.params
-        out = np.zeros(6)
         seed = P.preset == "seed"
-        coef_p = s.p  # dfsph: the pressure its solves applied this step (same wall form)
-        for ci, _m in self.bodies:
-            c = self.colliders.colliders[ci]
-            wall_pressure_force(s.x, coef_p, s.rho, s.mass, P.h, P.rest_density, seed,
-                                self.walls.ds, self.walls.g, self.fluid.dphi, ci, c.pos, out)
-            f = out[:3] + self.body_force.get(ci, np.zeros(3))
-            self.body_force[ci] = f
-            pb.applyExternalForce(c.body, -1, f.tolist(), c.pos.tolist(), pb.WORLD_FRAME,
-                                  physicsClientId=self.client)
-            pb.applyExternalTorque(c.body, -1, out[3:].tolist(), pb.WORLD_FRAME,
-                                   physicsClientId=self.client)
+        for ci, c in enumerate(self.colliders.colliders):
+            if not (c.dynamic or self.measure_wall_forces):
+                continue
+            w = self.wrench[ci]
+            f = self.fluid
+            wall_reaction(s.x, f.v_walls, f.wall_p, s.rho, s.mass, P.h, P.rest_density, seed,
+                          self.walls.ds, self.walls.g, self.walls.v, f.phi, f.dphi, f.mnn, f.knn,
+                          f.g, self.walls.hydro[ci], P.alpha, P.c0, ci, c.pos, w)
+            w += self._contact[ci]
+            self.impulse_total[ci] += w[:3] * dt
+            if c.dynamic:
+                pb.applyExternalForce(c.body, -1, w[:3].tolist(), c.pos.tolist(),
+                                      pb.WORLD_FRAME, physicsClientId=self.client)
+                pb.applyExternalTorque(c.body, -1, w[3:].tolist(), pb.WORLD_FRAME,
+                                       physicsClientId=self.client)
+        if not self.bodies:
+            return
         pb.setTimeStep(dt, physicsClientId=self.client)
         pb.stepSimulation(physicsClientId=self.client)
+        for ci, (release, pos, q) in self.hold.items():
+            if s.t < release:
+                body = self.colliders.colliders[ci].body
+                pb.resetBasePositionAndOrientation(body, pos, q, physicsClientId=self.client)
+                pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+
+    @property
+    def body_force(self) -> dict:
+        """{collider index: force (3,) N} of the last step on each dynamic body."""
+        return {ci: self.wrench[ci, :3].copy() for ci, _m in self.bodies}
 
     def _guard(self):
         """Escapes counted; the first non-finite value or runaway speed stops the run with the

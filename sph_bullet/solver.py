@@ -21,9 +21,9 @@ import warnings
 import numpy as np
 
 from .density import DENSITY_KERNEL, linear_eos, summation_density, tait_eos
-from .forces import VISC_MODEL, seed_forces, wcsph_forces
+from .forces import VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, wcsph_forces
 from .integrate import euler_step, leapfrog_step, max_norms, stable_dt
-from .kernels import KERNEL_NAMES, wall_tables
+from .kernels import KERNEL_NAMES, wall_moment_table, wall_tables, wall_viscosity_table
 from .neighbors import HashGrid, gather, gather_rows
 from .params import FluidParams
 from .state import FluidState
@@ -69,6 +69,8 @@ class WCSPHSolver:
                          KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
                          P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
                          f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a)
+            f.wall_hydrostatic(s.a)
+            f.wall_viscosity(s.a)
         f.integrate(dt)
 
 
@@ -98,8 +100,17 @@ class FluidSolver:
         self.grid = HashGrid(state.n, params.h, params.capacity, grow=params.max_neighbors == 0)
         self.dens_kind = DENSITY_KERNEL[params.kernel]
         self.phi, self.dphi = wall_tables(params.h, params.kernel, params.spacing)
+        hydro = params.wall_pressure == "hydrostatic" and params.preset != "seed"
+        # M_nn table of the hydrostatic wall pressure; a 1-element array switches it off
+        self.mnn = (wall_moment_table(params.h, params.kernel, params.spacing) if hydro
+                    else np.zeros(1))
+        # the walls' artificial viscosity (ghost lattice at the wall's velocity)
+        self.knn = (wall_viscosity_table(params.h, params.kernel, params.spacing)
+                    if params.preset != "seed" and params.viscosity_model == "artificial"
+                    and params.alpha > 0 else np.zeros(1))
         self.pressure = SOLVERS[params.preset]()(params)
         self.dv = np.zeros_like(state.x)
+        self.v_walls = np.zeros_like(state.x)  # velocities the walls' viscosity read this step
         self.a_prev = state.a.copy()
         self._s3 = np.empty_like(state.x)
         self._s1 = np.empty(state.n)
@@ -143,6 +154,26 @@ class FluidSolver:
         s.ids, self._si = self._si, s.ids
         if self.walls.count:
             self.walls.reorder(order, self._s1, self._s3)
+
+    def wall_hydrostatic(self, a):
+        """Add the hydrostatic part of the walls' mirrored pressure to ``a`` (when on)."""
+        if self.walls.count and self.mnn.shape[0] > 1:
+            wall_hydrostatic(self.walls.ds, self.walls.g, self.phi, self.mnn, self.g, self.params.h,
+                             self.walls.hydro, a)
+
+    def wall_viscosity(self, a):
+        """Add the walls' artificial viscosity to ``a`` (when on); keeps the velocities it
+        read (``v_walls``) for the walls' reaction."""
+        P = self.params
+        if self.walls.count and self.knn.shape[0] > 1:
+            self.v_walls[:] = self.state.v
+            wall_viscosity(self.state.v, self.state.rho, self.walls.ds, self.walls.g,
+                           self.walls.v, self.knn, P.alpha, P.c0, P.h, P.rest_density, a)
+
+    @property
+    def wall_p(self):
+        """The pressure the wall terms applied this step (the walls' reaction reads it)."""
+        return getattr(self.pressure, "p_wall", self.state.p)
 
     def integrate(self, dt: float):
         s = self.state

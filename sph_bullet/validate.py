@@ -57,31 +57,42 @@ def _tank_sim(preset, spacing, inner, depth, scale, **fluid):
     return sim
 
 
-def hydrostatic(preset="wcsph", spacing=0.0125, depth=0.15, settle=1.0, ramp=0.4, **fluid):
-    """Water at rest in a tank 0.25 m square; bottom pressure against rho0 g H.
+def hydrostatic(preset="wcsph", spacing=0.0125, depth=0.15, settle=1.0, ramp=0.4, average=0.2,
+                width=0.25, **fluid):
+    """Water at rest in a tank ``width`` square (0.25 m); bottom pressure against rho0 g H, the particles'
+    pressure extrapolated to the floor and averaged over the last ``average`` seconds (a single
+    instant is off by up to 8%: the pressure of water at rest in WCSPH carries acoustic noise).
 
     Gravity is ramped in over ``ramp`` seconds, 0.5 (sin((t/ramp - 0.5) pi) + 1), as in
     Adami, Hu & Adams 2012 (sec. 6) and PySPH's hydrostatic_tank, so the water settles
     without the acoustic sloshing of a sudden start."""
     t0 = time.perf_counter()
-    sim = _tank_sim(preset, spacing, (0.25, 0.25), depth, 0.25, **fluid)
+    sim = _tank_sim(preset, spacing, (width, width), depth, width, **fluid)
     g_full = sim.fluid.g.copy()
-    errs = []
+    n_layers = round(depth / spacing)
+    H = n_layers * spacing  # volume-preserving depth
+    P = sim.params
+    errs, p_bot, slopes = [], [], []
     while sim.state.t < settle:
         f = 0.5 * (math.sin((min(sim.state.t / ramp, 1.0) - 0.5) * math.pi) + 1.0)
         sim.fluid.g[:] = f * g_full
         sim.step(settle - sim.state.t)
-        if sim.state.t > settle - 0.1:
+        if sim.state.t > settle - average:
+            # a pressure sensor averages: every step of the last ``average`` seconds
+            s = sim.state
             errs.append(sim.density_error()[0])
-    s, P = sim.state, sim.params
-    n_layers = round(depth / spacing)
-    H = n_layers * spacing  # volume-preserving depth
-    inner = np.all((s.x[:, :2] > 2.5 * spacing) & (s.x[:, :2] < 0.25 - 2.5 * spacing), axis=1)
-    bottom = inner & (s.x[:, 2] < 1.5 * spacing)
-    p_bottom = float(np.mean(s.p[bottom] + P.rest_density * G * s.x[bottom, 2]))
+            inner = np.all((s.x[:, :2] > 2.5 * spacing) & (s.x[:, :2] < width - 2.5 * spacing),
+                           axis=1)
+            bottom = inner & (s.x[:, 2] < 1.5 * spacing)
+            p_bot.append(np.mean(s.p[bottom] + P.rest_density * G * s.x[bottom, 2]))
+            sel = inner & (s.x[:, 2] < H - P.h)
+            if sel.sum() > 3:
+                slopes.append(np.polyfit(H - s.x[sel, 2], s.p[sel], 1)[0])
+    s = sim.state
+    inner = np.all((s.x[:, :2] > 2.5 * spacing) & (s.x[:, :2] < width - 2.5 * spacing), axis=1)
+    p_bottom = float(np.mean(p_bot))
     p_ref = P.rest_density * G * H
-    sel = inner & (s.x[:, 2] < H - P.h)
-    slope = float(np.polyfit(H - s.x[sel, 2], s.p[sel], 1)[0]) if sel.sum() > 3 else math.nan
+    slope = float(np.mean(slopes)) if slopes else math.nan
     rel = abs(p_bottom / p_ref - 1.0)
     mean_err = float(np.mean(errs))
     tol_p, tol_d = TOL_PRESSURE[preset], TOL_DENSITY[preset]

@@ -59,6 +59,8 @@ class WallData:
         self.g = np.zeros((n_colliders, n_particles, 3))  # grad ds (= n on flat faces)
         self.n = np.zeros((n_colliders, n_particles, 3))
         self.v = np.zeros((n_colliders, n_particles, 3))
+        # per collider: hydrostatic wall pressure 0 off, 1 normal part, 2 full (forces.py)
+        self.hydro = np.zeros(n_colliders, np.int64)
 
     @property
     def count(self) -> int:
@@ -75,7 +77,9 @@ class WallData:
                 arr[:] = scratch_v3
 
     def resize(self, n_colliders: int, n_particles: int):
+        hydro = self.hydro
         self.__init__(n_colliders, n_particles)
+        self.hydro[:min(len(hydro), n_colliders)] = hydro[:n_colliders]
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -130,8 +134,18 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
         # exact on faces and in concave edges (where trilinear interpolation of the kinked
         # distance field halves it and contacts would shove particles into the fluid);
         # grad d: the normal of that nearest plane (on a concave edge's bisector, where d has a
-        # kink, one of the two faces; a soft-min blend was measured worse)
+        # kink, one of the two faces; a soft-min blend was measured worse).
+        # Near a convex edge (a body's) the smallest plane underestimates the distance (a
+        # particle beside a face reads the tilted plane of a node past the edge: 0.35 r for a
+        # particle r from the face); there the distance is convex, trilinear interpolation lies
+        # above it and every tangent plane below it, so the largest plane is used. Trilinear
+        # above the smallest plane tells a convex place from a concave one.
         dd = 1.0e30
+        dx = -1.0e30
+        dt = 0.0
+        x0n = 0.0
+        x1n = 0.0
+        x2n = 0.0
         ds = 0.0
         q0 = 0.0  # grad of the trilinear correction, per cell
         q1 = 0.0
@@ -157,6 +171,12 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
                 p0 = n0
                 p1 = n1
                 p2 = n2
+            dt += w * dk
+            if pk > dx and dk < band and n0 * n0 + n1 * n1 + n2 * n2 > 0.25:
+                dx = pk
+                x0n = n0
+                x1n = n1
+                x2n = n2
             ck = sdist[i0 + a, i1 + b, i2 + e] - dk
             ds += w * ck
             q0 += (1.0 if a else -1.0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2) * ck
@@ -165,6 +185,11 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
             m0 += w * n0
             m1 += w * n1
             m2 += w * n2
+        if dt > dd + 1e-6 * cell and dx > dd:
+            dd = min(dx, dt)
+            p0 = x0n
+            p1 = x1n
+            p2 = x2n
         ds += dd
         if dd >= band:
             continue
