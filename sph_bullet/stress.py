@@ -5,6 +5,8 @@ Each case runs a short abusive scene and reports what must hold, with its bound:
 - ``overstep``: a fixed step 25x above the stability bound: sub-stepped with one warning, no NaN;
 - ``wall-10ms`` / ``obstacle-10ms``: a block at 10 m/s into a wall and into a cylinder, in the
   closed tank (a lid: only tunnelling could let a particle out): no escape, no NaN;
+- ``body-drop``: a stone (a sphere of 2.5 rho0, 0.2 m across) thrown down at 8 m/s into water
+  0.3 m deep in the closed tank, two-way coupled: no escape, no NaN, the stone stays in the tank;
 - ``overpacked``: a block sampled at 0.8x the rest spacing (1.95 rho0) in the closed tank: it
   relaxes with no escape and no NaN, and the largest speed stays below 5 c0. (The Tait EOS stores
   ``e ~ B (1.95^7) / (7 rho0)`` per kg at that density, enough for ``v ~ 2 c0``: measured 2.25 c0
@@ -27,7 +29,8 @@ from .params import FluidParams
 from .simulation import Simulation
 
 URDF = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "urdf")
-STRESS_CASES = ("overstep", "wall-10ms", "obstacle-10ms", "overpacked", "slosh-long")
+STRESS_CASES = ("overstep", "wall-10ms", "obstacle-10ms", "body-drop", "overpacked",
+                "slosh-long")
 DOMAIN = ((-0.2, -0.2, -0.2), (1.2, 1.2, 1.2))
 
 
@@ -77,6 +80,18 @@ def into(preset="wcsph", obstacle=False, duration=0.4):
     return _result(name, preset, sim, True, "escaped", sim.escaped, 0, max_speed=vmax)
 
 
+def body_drop(preset="wcsph", duration=0.4):
+    sim = _closed(preset, [((0.0, 0.0, 0.0), (1.0, 1.0, 0.3))])
+    stone = sim.add_body(os.path.join(URDF, "sphere.urdf"), position=(0.5, 0.5, 0.7),
+                         density=2.5 * sim.params.rest_density, velocity=(0.0, 0.0, -8.0))
+    vmax = _run(sim, duration)
+    inside = bool(np.all(stone.pos > -0.05) and np.all(stone.pos < 1.05))
+    depth = float(stone.pos[2])
+    sim.close()
+    return _result("body-drop", preset, sim, inside, "stone height at the end, m", depth, None,
+                   max_speed=vmax)
+
+
 def overpacked(preset="wcsph", duration=0.3):
     sim = _closed(preset, [((0.3, 0.3, 0.05), (0.7, 0.7, 0.45))], packing=0.8)
     rho0 = sim.params.rest_density
@@ -111,7 +126,8 @@ def run_stress(presets=("seed", "wcsph", "dfsph"), slow=False):
     out = []
     for preset in presets:
         t0 = time.perf_counter()
-        rs = [overstep(preset), into(preset), into(preset, obstacle=True), overpacked(preset)]
+        rs = [overstep(preset), into(preset), into(preset, obstacle=True), body_drop(preset),
+              overpacked(preset)]
         if slow:
             rs.append(slosh_long(preset))
         for r in rs:

@@ -27,6 +27,14 @@ def test_block_at_10_m_s_into_wall_and_obstacle(preset, obstacle):
     assert r["max_speed"] >= 10.0  # it really hit at speed
 
 
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
+def test_stone_dropped_at_speed_into_the_water(preset):
+    r = stress.body_drop(preset)
+    assert r["escaped"] == 0 and not r["nan"] and r["passed"], r
+    assert r["max_speed"] >= 8.0  # the stone really hit at speed
+    assert r["value"] < 0.3  # under water at the end
+
+
 @pytest.mark.parametrize("preset", PRESETS)
 def test_overpacked_start_relaxes_without_exploding(preset):
     r = stress.overpacked(preset)
