@@ -32,7 +32,12 @@ term ``a_i += M G`` with ``M = sum_b V_b W'(r)/r u u^T`` (``u = x_i - x_b``); ov
 lattice of a plane ``M = M_nn n n^T - Phi (I - n n^T)`` (``kernels.wall_moment_table``; the
 tangential moment is exactly ``-Phi``). With the full continuation the reaction on a body is
 ``-int_body grad p~ dV``, Archimedes' force, edges included (the kernel-smoothed ``p~`` of a
-linear field is the field). Measured (a 0.2 m box held half
+linear field is the field).
+
+Walls' artificial viscosity (wcsph, dfsph with ``alpha > 0``): the Monaghan term against the
+ghost lattice moving with the wall, normal part, approaching only (``_wall_visc``; its table
+``kernels.wall_viscosity_table``). It only dissipates: water at rest in the 0.25 m tank went
+from 80 to 65 mm/s rms residual motion with it. Measured (a 0.2 m box held half
 submerged, spacing 0.02 m): with ``p_b = p_i`` the force on it was 18% above rho0 g V_sub, because
 the mirrored pressure is that of particles up to 2 s below the face, and particles crowded
 against walls held by contacts; see ``tests/test_bodies.py`` for the figures with it.
@@ -221,16 +226,20 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _hydro(wall_n, c, i, d, phi, mnn, G, h, mode):
-    """Hydrostatic wall acceleration ``M G`` of one collider, ``M = M_nn n^n^ - Phi (I - n^n^)``
-    (mode 2), its normal part only (mode 1), or none (mode 0)."""
-    if mode == 0:
-        return 0.0, 0.0, 0.0
+def _axis(wall_n, c, i):
+    """The wall direction of particle ``i`` for collider ``c`` and its squared length."""
     nx = wall_n[c, i, 0]
     ny = wall_n[c, i, 1]
     nz = wall_n[c, i, 2]
-    nn = nx * nx + ny * ny + nz * nz
-    if nn <= 0.0:
+    return nx, ny, nz, nx * nx + ny * ny + nz * nz
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _hydro(wall_n, c, i, d, phi, mnn, G, h, mode):
+    """Hydrostatic wall acceleration ``M G`` of one collider, ``M = M_nn n^n^ - Phi (I - n^n^)``
+    (mode 2), its normal part only (mode 1), or none (mode 0)."""
+    nx, ny, nz, nn = _axis(wall_n, c, i)
+    if mode == 0 or nn <= 0.0:
         return 0.0, 0.0, 0.0
     mt = -table_lookup(phi, d, h) if mode == 2 else 0.0
     s = (table_lookup(mnn, d, h) - mt) * (G[0] * nx + G[1] * ny + G[2] * nz) / nn
@@ -255,10 +264,7 @@ def wall_hydrostatic(wall_d, wall_n, phi, mnn, G, h, modes, a):
 def _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, alpha, c0, h, rho0):
     """Artificial viscosity against the wall's ghost lattice (at the wall's velocity), normal
     part, approaching only: ``a = alpha c0 (h/2) 2 rho0/(rho_i + rho0) K_nn(d) (u.n^) n^``."""
-    nx = wall_n[c, i, 0]
-    ny = wall_n[c, i, 1]
-    nz = wall_n[c, i, 2]
-    nn = nx * nx + ny * ny + nz * nz
+    nx, ny, nz, nn = _axis(wall_n, c, i)
     if nn <= 0.0:
         return 0.0, 0.0, 0.0
     un = ((v[i, 0] - wall_v[c, i, 0]) * nx + (v[i, 1] - wall_v[c, i, 1]) * ny
