@@ -37,10 +37,14 @@ linear field is the field).
 Walls' artificial viscosity (wcsph, dfsph with ``alpha > 0``): the Monaghan term against the
 ghost lattice moving with the wall, normal part, approaching only (``_wall_visc``; its table
 ``kernels.wall_viscosity_table``). It only dissipates: water at rest in the 0.25 m tank went
-from 80 to 65 mm/s rms residual motion with it. Measured (a 0.2 m box held half
-submerged, spacing 0.02 m): with ``p_b = p_i`` the force on it was 18% above rho0 g V_sub, because
-the mirrored pressure is that of particles up to 2 s below the face, and particles crowded
-against walls held by contacts; see ``tests/test_bodies.py`` for the figures with it.
+from 80 to 65 mm/s rms residual motion with it.
+
+Measured, a box 0.2 m across (10 spacings) held half submerged in a 0.6 m tank, vertical force
+averaged over 0.8 s against rho0 g V_sub: ``p_b = p_i`` +18% (the mirrored pressure is that of
+particles up to 2 s below the face); with the normal part of the continuation only +15%; with
+the full continuation +3.7%, and +1.8% once convex edges read the right distance
+(``walls.lookup_grid``). Released, such a box floats at its Archimedes draft within 5%
+(``tests/test_bodies.py``).
 """
 from __future__ import annotations
 
