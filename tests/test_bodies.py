@@ -9,8 +9,8 @@ Tolerances:
   across; the study (``sph-bullet sweep``) shows how the error grows for smaller boxes.
 - Momentum: what the bodies receive equals what the fluid loses within 1% (it is exact to
   round-off by construction; 1% is the issue's figure).
-- Drift: a floating box random-walks with the water's residual motion (about 5 cm/s rms in
-  this tank); over 2 s it must stay within a quarter of its edge of where it was let go.
+- Drift: over 2 s after release a floating box must stay within 5% of its edge (10 mm) of
+  where it was let go (measured 0.3-10 mm for boxes of 4-10 spacings, 1.5 mm for this one).
 """
 import math
 import os
@@ -60,7 +60,7 @@ def test_nine_tenths_floats_eleven_tenths_sinks(study):
 
 def test_floating_box_does_not_drift(study):
     r = study[0.5]
-    assert r["drift"] < 0.25 * r["edge"], r
+    assert r["drift"] < 0.05 * r["edge"], r
 
 
 def test_momentum_balance_body_and_fluid():

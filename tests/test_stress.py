@@ -43,8 +43,9 @@ def test_overpacked_start_relaxes_without_exploding(preset):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 2026-12-13: wcsph mechanical energy rose 3.0% "
-                   "above its start over 20,000 steps (960 particles, 12.2 s); open in issue 8")
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-13: wcsph mechanical energy rose 2.6% "
+                   "above its start over 20,000 steps (960 particles, 12.3 s; 3.0% before the "
+                   "walls' viscosity); open in issue 8")
 @pytest.mark.parametrize("preset", ["wcsph"])
 def test_long_slosh_conserves_mass_and_never_gains_energy(preset):
     r = stress.slosh_long(preset)
