@@ -86,8 +86,8 @@ def test_momentum_balance_body_and_fluid():
 
 def test_held_body_feels_archimedes_force():
     """A box held half submerged in settled water: the fluid's vertical force on it, averaged
-    over 0.6 s, is rho0 g V_submerged within 10% (measured: +8% in this 0.44 m tank, +3.7% in a
-    0.6 m one; the released body's draft, which the issue holds to 5%, is tested above)."""
+    over 0.6 s, is rho0 g V_submerged within 5% (measured +2.9%; +18% with the walls mirroring
+    the particle's own pressure, ``fluid.wall_pressure = "mirror"``)."""
     P = FluidParams.from_preset("wcsph", spacing=0.02, height=0.2)
     L, a = 0.44, 0.2
     sim = Simulation(P, [((0, 0, 0), (L, L, 0.2))], domain=((-0.1,) * 3, (L + 0.1,) * 3))
@@ -103,7 +103,7 @@ def test_held_body_feels_archimedes_force():
             fz.append(sim.body_force[1][2])
     d = draft(geo, sim.state.n * P.spacing ** 3, float(body.pos[2]) - a / 2)
     expected = P.rest_density * 9.81 * a * a * d * a
-    assert np.mean(fz) == pytest.approx(expected, rel=0.10)
+    assert np.mean(fz) == pytest.approx(expected, rel=0.05)
     sim.close()
 
 
