@@ -239,26 +239,25 @@ def _axis(wall_n, c, i):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _hydro(wall_n, c, i, d, phi, mnn, G, h, mode):
-    """Hydrostatic wall acceleration ``M G`` of one collider, ``M = M_nn n^n^ - Phi (I - n^n^)``
-    (mode 2), its normal part only (mode 1), or none (mode 0)."""
+def _hydro(wall_n, c, i, d, phi, mnn, G, h):
+    """Hydrostatic wall acceleration ``M G`` of one collider, ``M = M_nn n^n^ - Phi (I - n^n^)``."""
     nx, ny, nz, nn = _axis(wall_n, c, i)
-    if mode == 0 or nn <= 0.0:
+    if nn <= 0.0:
         return 0.0, 0.0, 0.0
-    mt = -table_lookup(phi, d, h) if mode == 2 else 0.0
+    mt = -table_lookup(phi, d, h)
     s = (table_lookup(mnn, d, h) - mt) * (G[0] * nx + G[1] * ny + G[2] * nz) / nn
     return mt * G[0] + s * nx, mt * G[1] + s * ny, mt * G[2] + s * nz
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def wall_hydrostatic(wall_d, wall_n, phi, mnn, G, h, modes, a):
+def wall_hydrostatic(wall_d, wall_n, phi, mnn, G, h, a):
     """``a_i += sum_c M_c G``: the hydrostatic part of the mirrored wall pressure."""
     n_walls = wall_d.shape[0]
     for i in prange(a.shape[0]):
         for c in range(n_walls):
             d = wall_d[c, i]
             if d < h:
-                hx, hy, hz = _hydro(wall_n, c, i, d, phi, mnn, G, h, modes[c])
+                hx, hy, hz = _hydro(wall_n, c, i, d, phi, mnn, G, h)
                 a[i, 0] += hx
                 a[i, 1] += hy
                 a[i, 2] += hz
@@ -295,14 +294,14 @@ def wall_viscosity(v, rho, wall_d, wall_n, wall_v, knn, alpha, c0, h, rho0, a):
 
 @njit(cache=True, fastmath=True)
 def wall_reaction(x, v, p, rho, m, h, rho0, seed, wall_d, wall_n, wall_v, phi, dphi, mnn, knn,
-                  G, mode, alpha, c0, c, com, out):
+                  G, alpha, c0, c, com, out):
     """Force and torque about ``com`` that collider ``c`` receives from the fluid.
 
     The reaction of every wall term above (pressure; the hydrostatic term when ``mnn`` is not
     empty; the walls' artificial viscosity when ``knn`` is not empty): ``F = -sum_i m a_i^wall``,
     applied at the contact point ``x_i - d n``. Writes ``out[0:3]`` (N) and ``out[3:6]`` (N m).
     """
-    hydro = mnn.shape[0] > 1 and mode > 0
+    hydro = mnn.shape[0] > 1
     visc = knn.shape[0] > 1
     fx = 0.0
     fy = 0.0
@@ -326,7 +325,7 @@ def wall_reaction(x, v, p, rho, m, h, rho0, seed, wall_d, wall_n, wall_v, phi, d
         gy = -m * s * ny
         gz = -m * s * nz
         if hydro:
-            hx, hy, hz = _hydro(wall_n, c, i, d, phi, mnn, G, h, mode)
+            hx, hy, hz = _hydro(wall_n, c, i, d, phi, mnn, G, h)
             gx -= m * hx
             gy -= m * hy
             gz -= m * hz

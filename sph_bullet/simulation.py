@@ -129,7 +129,6 @@ class Simulation:
 
     def _resize_walls(self):
         self.walls.resize(len(self.colliders), self.state.n)
-        self.walls.hydro[:] = {"hydrostatic": 2, "mirror": 0}[self.params.wall_pressure]
         nc = len(self.colliders)
         for name, cols in (("wrench", 6), ("_contact", 6), ("impulse_total", 3)):
             old = getattr(self, name)
@@ -282,14 +281,14 @@ class Simulation:
         steps the bodies. With ``measure_wall_forces`` static colliders are measured too."""
         s, P = self.state, self.params
         seed = P.preset == "seed"
+        f = self.fluid
         for ci, c in enumerate(self.colliders.colliders):
             if not (c.dynamic or self.measure_wall_forces):
                 continue
             w = self.wrench[ci]
-            f = self.fluid
             wall_reaction(s.x, f.v_walls, f.wall_p, s.rho, s.mass, P.h, P.rest_density, seed,
                           self.walls.ds, self.walls.g, self.walls.v, f.phi, f.dphi, f.mnn, f.knn,
-                          f.g, self.walls.hydro[ci], P.alpha, P.c0, ci, c.pos, w)
+                          f.g, P.alpha, P.c0, ci, c.pos, w)
             w += self._contact[ci]
             self.impulse_total[ci] += w[:3] * dt
             if c.dynamic:

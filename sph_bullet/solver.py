@@ -159,7 +159,7 @@ class FluidSolver:
         """Add the hydrostatic part of the walls' mirrored pressure to ``a`` (when on)."""
         if self.walls.count and self.mnn.shape[0] > 1:
             wall_hydrostatic(self.walls.ds, self.walls.g, self.phi, self.mnn, self.g, self.params.h,
-                             self.walls.hydro, a)
+                             a)
 
     def wall_viscosity(self, a):
         """Add the walls' artificial viscosity to ``a`` (when on); keeps the velocities it

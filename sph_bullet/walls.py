@@ -59,8 +59,6 @@ class WallData:
         self.g = np.zeros((n_colliders, n_particles, 3))  # grad ds (= n on flat faces)
         self.n = np.zeros((n_colliders, n_particles, 3))
         self.v = np.zeros((n_colliders, n_particles, 3))
-        # per collider: hydrostatic wall pressure 0 off, 1 normal part, 2 full (forces.py)
-        self.hydro = np.zeros(n_colliders, np.int64)
 
     @property
     def count(self) -> int:
@@ -77,9 +75,7 @@ class WallData:
                 arr[:] = scratch_v3
 
     def resize(self, n_colliders: int, n_particles: int):
-        hydro = self.hydro
         self.__init__(n_colliders, n_particles)
-        self.hydro[:min(len(hydro), n_colliders)] = hydro[:n_colliders]
 
 
 @njit(cache=True, fastmath=True, inline="always")
