@@ -20,6 +20,7 @@ Every function is a pure ``@njit`` function of ``r`` (or ``r^2``) and ``h``.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -162,7 +163,9 @@ def accurate_dwdr(kind, r, h):
 #   misses at its first layer by 0.038 (cubic, h = 2 s) and 0.015 (Wendland, h = 3 s), because
 #   a half-full kernel sum is a biased quadrature; the layer sum is exact there, so water at rest
 #   against a wall is at rest density instead of 4% compressed (a 12 kPa kick at 0.15 m depth).
-# Tabulated once per kernel on WALL_TABLE_N points of d in [0, h].
+# Tabulated once per kernel on WALL_TABLE_N points of d in [0, h]; the table functions are
+# memoised (their arrays are shared between solvers and only ever read), so rebuilding a solver
+# (``Simulation.remove_fluid_inside``, a sweep's cases) does not rebuild them (0.6 s each time).
 
 WALL_TABLE_N = 513
 
@@ -210,6 +213,7 @@ def kernel_function(name: str, h: float):
     raise ValueError(f"unknown kernel {name!r}")
 
 
+@functools.lru_cache(maxsize=32)
 def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
     """Tables ``(phi, dphi)`` over ``d in [0, h]`` for ``density_kernel`` in
     {"poly6", "cubic", "wendland"}, with ``dphi`` of the pressure kernel ("spiky" for poly6).
@@ -220,6 +224,7 @@ def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
     return np.ascontiguousarray(phi), np.ascontiguousarray(dphi)
 
 
+@functools.lru_cache(maxsize=32)
 def wall_moment_table(h: float, density_kernel: str, spacing: float) -> np.ndarray:
     """``M_nn(d)`` over ``d in [0, h]``: the normal-normal moment of the ghost lattice,
     ``sum_b V_b (u.n)^2 W'(r)/r`` with ``u = x_i - x_b`` (-1/2 of the full-space -I at d = 0).
@@ -236,6 +241,7 @@ def wall_moment_table(h: float, density_kernel: str, spacing: float) -> np.ndarr
     return np.ascontiguousarray(out)
 
 
+@functools.lru_cache(maxsize=32)
 def wall_viscosity_table(h: float, density_kernel: str, spacing: float) -> np.ndarray:
     """``K_nn(d)`` over ``d in [0, h]``: the ghost lattice's ``sum_b V_b (u.n)^2 W'(r)/r /
     (r^2 + eta^2)`` (``eta^2 = 0.01 (h/2)^2``, as the artificial viscosity), for the walls'
