@@ -30,6 +30,12 @@ from .timers import PhaseTimer
 from .walls import WallData
 
 
+def gravity_ramp(t: float, duration: float) -> float:
+    """Fraction of gravity at time ``t`` of a ramp over ``duration``:
+    0.5 (sin((t/T - 0.5) pi) + 1) (Adami, Hu & Adams 2012, sec. 6; PySPH's hydrostatic_tank)."""
+    return 0.5 * (math.sin((min(t / duration, 1.0) - 0.5) * math.pi) + 1.0)
+
+
 class SimulationError(RuntimeError):
     """A failure during the run (non-finite state, runaway speed, overflow)."""
 
@@ -249,9 +255,7 @@ class Simulation:
     def _substep(self, dt: float):
         s, t = self.state, self.timer
         if self.settle > 0.0:
-            # gravity ramp 0.5 (sin((t/T - 0.5) pi) + 1) (Adami, Hu & Adams 2012, sec. 6)
-            f = 0.5 * (math.sin((min(s.t / self.settle, 1.0) - 0.5) * math.pi) + 1.0)
-            self.fluid.g[:] = f * self.gravity
+            self.fluid.g[:] = gravity_ramp(s.t, self.settle) * self.gravity
         with t("walls"):
             if self.motions:
                 self._move_kinematic(s.t)

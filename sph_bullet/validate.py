@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from .params import FluidParams
-from .simulation import Simulation
+from .simulation import Simulation, gravity_ramp
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "tests", "data")
@@ -74,8 +74,7 @@ def hydrostatic(preset="wcsph", spacing=0.0125, depth=0.15, settle=1.0, ramp=0.4
     P = sim.params
     errs, p_bot, slopes = [], [], []
     while sim.state.t < settle:
-        f = 0.5 * (math.sin((min(sim.state.t / ramp, 1.0) - 0.5) * math.pi) + 1.0)
-        sim.fluid.g[:] = f * g_full
+        sim.fluid.g[:] = gravity_ramp(sim.state.t, ramp) * g_full
         sim.step(settle - sim.state.t)
         if sim.state.t > settle - average:
             # a pressure sensor averages: every step of the last ``average`` seconds
