@@ -200,6 +200,18 @@ BODY_KEYS = ("urdf", "name", "position", "orientation", "scale", "density", "vel
              "angular_velocity", "restitution", "friction", "hold")
 
 
+def _placed(R: _Reader, t: dict, pre: str) -> dict:
+    """The keys a [[collider]] and a [[body]] share: the URDF, its name, pose, scale and the
+    contact parameters."""
+    return dict(
+        urdf=R.file(t, "urdf", pre), name=R.string(t, "name", pre, default=""),
+        position=R.vector(t, "position", pre, default=(0, 0, 0)),
+        orientation=R.vector(t, "orientation", pre, default=(0, 0, 0), allow=(3, 4)),
+        scale=R.number(t, "scale", pre, default=1.0, lo=0.0, strict_lo=True),
+        restitution=R.number(t, "restitution", pre, default=0.0, lo=0.0, hi=1.0),
+        friction=R.number(t, "friction", pre, default=0.0, lo=0.0))
+
+
 def load_scene(path: str, duration: float | None = None, out: str | None = None) -> SceneConfig:
     """Parse and validate a scene file; ``duration``/``out`` override the file's values."""
     path = os.path.abspath(path)
@@ -291,12 +303,7 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
                             R.number(m, "amplitude", f"{pre}.motion", default=0.0, lo=0.0),
                             R.number(m, "frequency", f"{pre}.motion", default=0.0, lo=0.0))
         colliders.append(ColliderConfig(
-            urdf=R.file(c, "urdf", pre), name=R.string(c, "name", pre, default=""),
-            position=R.vector(c, "position", pre, default=(0, 0, 0)),
-            orientation=R.vector(c, "orientation", pre, default=(0, 0, 0), allow=(3, 4)),
-            scale=R.number(c, "scale", pre, default=1.0, lo=0.0, strict_lo=True),
-            restitution=R.number(c, "restitution", pre, default=0.0, lo=0.0, hi=1.0),
-            friction=R.number(c, "friction", pre, default=0.0, lo=0.0),
+            **_placed(R, c, pre),
             penetration_only=R.boolean(c, "penetration_only", pre),
             kinematic=R.boolean(c, "kinematic", pre) or motion is not None,
             mode=R.string(c, "mode", pre, default="cached", choices=("cached", "direct")),
@@ -309,15 +316,10 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
         pre = f"body[{k}]"
         R.check_keys(b, BODY_KEYS, pre)
         bodies.append(BodyConfig(
-            urdf=R.file(b, "urdf", pre), name=R.string(b, "name", pre, default=""),
-            position=R.vector(b, "position", pre, default=(0, 0, 0)),
-            orientation=R.vector(b, "orientation", pre, default=(0, 0, 0), allow=(3, 4)),
-            scale=R.number(b, "scale", pre, default=1.0, lo=0.0, strict_lo=True),
+            **_placed(R, b, pre),
             density=R.number(b, "density", pre, default=500.0, lo=0.0, strict_lo=True),
             velocity=R.vector(b, "velocity", pre, default=(0, 0, 0)),
             angular_velocity=R.vector(b, "angular_velocity", pre, default=(0, 0, 0)),
-            restitution=R.number(b, "restitution", pre, default=0.0, lo=0.0, hi=1.0),
-            friction=R.number(b, "friction", pre, default=0.0, lo=0.0),
             hold=R.number(b, "hold", pre, default=0.0, lo=0.0)))
     sweep = None
     if "sweep" in data:
