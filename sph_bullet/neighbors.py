@@ -98,6 +98,13 @@ def gather(src, order, dst):
         dst[i] = src[order[i]]
 
 
+@njit(cache=True, inline="always")
+def _scratch(size):
+    """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection."""
+    return (np.empty(size, np.int32), np.empty(size), np.empty(size), np.empty(size),
+            np.empty(size), np.empty(size, np.int32))
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     """Neighbours within h of every particle (self included), from the hash table.
@@ -116,12 +123,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     for c in prange(n_chunks):
         buckets = np.empty(27, np.int64)
         size = 512
-        cid = np.empty(size, np.int32)
-        cxs = np.empty(size)
-        cys = np.empty(size)
-        czs = np.empty(size)
-        r2s = np.empty(size)
-        sel = np.empty(size, np.int32)
+        cid, cxs, cys, czs, r2s, sel = _scratch(size)
         nc = 0
         pcx = np.int64(-(2**62))
         pcy = np.int64(0)
@@ -153,12 +155,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
                                 total += cell_start[b + 1] - cell_start[b]
                 if total > size:
                     size = 2 * total
-                    cid = np.empty(size, np.int32)
-                    cxs = np.empty(size)
-                    cys = np.empty(size)
-                    czs = np.empty(size)
-                    r2s = np.empty(size)
-                    sel = np.empty(size, np.int32)
+                    cid, cxs, cys, czs, r2s, sel = _scratch(size)
                 nc = 0
                 for q in range(nb):
                     b = buckets[q]
