@@ -36,7 +36,10 @@ class Motion:
 
 
 @dataclass(frozen=True)
-class ColliderConfig:
+class Placed:
+    """What a [[collider]] and a [[body]] share (``_placed`` reads it): the URDF, a name, the
+    pose (position m, orientation roll/pitch/yaw or a quaternion), the URDF scale and the
+    contact parameters (restitution c_R in [0, 1], Coulomb friction)."""
     urdf: str
     name: str = ""
     position: tuple = (0.0, 0.0, 0.0)
@@ -44,6 +47,10 @@ class ColliderConfig:
     scale: float = 1.0
     restitution: float = 0.0
     friction: float = 0.0
+
+
+@dataclass(frozen=True)
+class ColliderConfig(Placed):
     penetration_only: bool = False
     kinematic: bool = False
     mode: str = "cached"
@@ -51,17 +58,10 @@ class ColliderConfig:
 
 
 @dataclass(frozen=True)
-class BodyConfig:
-    urdf: str
-    name: str = ""
-    position: tuple = (0.0, 0.0, 0.0)
-    orientation: tuple = (0.0, 0.0, 0.0)
-    scale: float = 1.0
+class BodyConfig(Placed):
     density: float = 500.0
     velocity: tuple = (0.0, 0.0, 0.0)
     angular_velocity: tuple = (0.0, 0.0, 0.0)
-    restitution: float = 0.0
-    friction: float = 0.0
     hold: float = 0.0  # s: kept at its initial pose until then (the water settles around it)
 
 
