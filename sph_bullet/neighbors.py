@@ -105,6 +105,19 @@ def _scratch(size):
             np.empty(size), np.empty(size, np.int32))
 
 
+@njit(cache=True, inline="always")
+def _store(i, sel, k, nbr, cnt, overflow):
+    """Particle ``i``'s ``k`` selected neighbours into its row, at most the capacity; the
+    largest count asked for goes to ``overflow[0]`` (checked in Python, never raised here)."""
+    cap = nbr.shape[1]
+    for q in range(min(k, cap)):
+        nbr[i, q] = sel[q]
+    if k > cap:
+        overflow[0] = max(overflow[0], k)
+        k = cap
+    cnt[i] = k
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     """Neighbours within h of every particle (self included), from the hash table.
@@ -116,7 +129,6 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     loop (pass 1: distances, pass 2: compaction into the list).
     """
     n = x.shape[0]
-    cap = nbr.shape[1]
     h2 = h * h
     inv_h = 1.0 / h
     n_chunks = (n + CHUNK - 1) // CHUNK
@@ -173,12 +185,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
                 rz = zi - czs[q]
                 sel[k] = cid[q]
                 k += rx * rx + ry * ry + rz * rz < h2
-            for q in range(min(k, cap)):
-                nbr[i, q] = sel[q]
-            if k > cap:
-                overflow[0] = max(overflow[0], k)
-                k = cap
-            cnt[i] = k
+            _store(i, sel, k, nbr, cnt, overflow)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -227,7 +234,6 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
     no gathering. Same result as ``build_neighbor_list`` (the tests check both).
     """
     n = x.shape[0]
-    cap = nbr.shape[1]
     h2 = h * h
     inv_h = 1.0 / h
     lx = box[0]
@@ -264,12 +270,7 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
                         rz = zi - x[j, 2]
                         sel[k] = j
                         k += rx * rx + ry * ry + rz * rz < h2
-            for q in range(min(k, cap)):
-                nbr[i, q] = sel[q]
-            if k > cap:
-                overflow[0] = max(overflow[0], k)
-                k = cap
-            cnt[i] = k
+            _store(i, sel, k, nbr, cnt, overflow)
 
 
 @njit(cache=True)
