@@ -128,13 +128,32 @@ class _Reader:
                 where = f"{prefix}.{k}" if prefix else k
                 raise self.err(where, f"unknown key{suggest(k, valid)}")
 
-    def number(self, table, key, prefix, default=None, lo=None, hi=None, strict_lo=False):
+    def tables(self, data, key, valid):
+        """(``key[k]``, table) for each ``[[key]]`` table, its keys checked against ``valid``."""
+        raw = data.get(key, [])
+        if not isinstance(raw, list):
+            raise self.err(key, f"use [[{key}]] tables")
+        for k, t in enumerate(raw):
+            pre = f"{key}[{k}]"
+            if not isinstance(t, dict):
+                raise self.err(pre, "must be a table")
+            self.check_keys(t, valid, pre)
+            yield pre, t
+
+    def _value(self, table, key, prefix, default):
+        """(where, value, given): the key's dotted name and value; a missing key without a
+        default is an error."""
         where = f"{prefix}.{key}" if prefix else key
         if key not in table:
             if default is None:
                 raise self.err(where, "missing (required)")
+            return where, default, False
+        return where, table[key], True
+
+    def number(self, table, key, prefix, default=None, lo=None, hi=None, strict_lo=False):
+        where, v, given = self._value(table, key, prefix, default)
+        if not given:
             return default
-        v = table[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.err(where, f"must be a number, got {type(v).__name__} {v!r}")
         v = float(v)
@@ -147,12 +166,9 @@ class _Reader:
         return v
 
     def vector(self, table, key, prefix, default=None, length=3, allow=(3,)):
-        where = f"{prefix}.{key}" if prefix else key
-        if key not in table:
-            if default is None:
-                raise self.err(where, "missing (required)")
+        where, v, given = self._value(table, key, prefix, default)
+        if not given:
             return tuple(default)
-        v = table[key]
         if not isinstance(v, list) or len(v) not in allow or any(
                 isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e)
                 for e in v):
@@ -169,12 +185,9 @@ class _Reader:
         return v
 
     def string(self, table, key, prefix, default=None, choices=None):
-        where = f"{prefix}.{key}" if prefix else key
-        if key not in table:
-            if default is None:
-                raise self.err(where, "missing (required)")
+        where, v, given = self._value(table, key, prefix, default)
+        if not given:
             return default
-        v = table[key]
         if not isinstance(v, str):
             raise self.err(where, f"must be a string, got {v!r}")
         if choices and v not in choices:
@@ -287,12 +300,7 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
         raise ConfigError(f"{path}: fluid: {e}") from None
 
     colliders = []
-    raw = data.get("collider", [])
-    if not isinstance(raw, list):
-        raise R.err("collider", "use [[collider]] tables")
-    for k, c in enumerate(raw):
-        pre = f"collider[{k}]"
-        R.check_keys(c, COLLIDER_KEYS, pre)
+    for pre, c in R.tables(data, "collider", COLLIDER_KEYS):
         motion = None
         if "motion" in c:
             m = c["motion"]
@@ -309,12 +317,7 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
             mode=R.string(c, "mode", pre, default="cached", choices=("cached", "direct")),
             motion=motion))
     bodies = []
-    raw = data.get("body", [])
-    if not isinstance(raw, list):
-        raise R.err("body", "use [[body]] tables")
-    for k, b in enumerate(raw):
-        pre = f"body[{k}]"
-        R.check_keys(b, BODY_KEYS, pre)
+    for pre, b in R.tables(data, "body", BODY_KEYS):
         bodies.append(BodyConfig(
             **_placed(R, b, pre),
             density=R.number(b, "density", pre, default=500.0, lo=0.0, strict_lo=True),
