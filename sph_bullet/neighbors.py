@@ -106,6 +106,22 @@ def _scratch(size):
 
 
 @njit(cache=True, inline="always")
+def _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel):
+    """The candidates within ``sqrt(h2)`` of (xi, yi, zi) into ``sel``; returns their count.
+    Two passes: distances (vectorised), then a branch-free compaction."""
+    for q in range(nc):
+        rx = xi - cxs[q]
+        ry = yi - cys[q]
+        rz = zi - czs[q]
+        r2s[q] = rx * rx + ry * ry + rz * rz
+    k = 0
+    for q in range(nc):
+        sel[k] = cid[q]
+        k += r2s[q] < h2
+    return k
+
+
+@njit(cache=True, inline="always")
 def _store(i, sel, k, nbr, cnt, overflow):
     """Particle ``i``'s ``k`` selected neighbours into its row, at most the capacity; the
     largest count asked for goes to ``overflow[0]`` (checked in Python, never raised here)."""
@@ -126,7 +142,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     consecutive particles; while consecutive particles share a cell (the arrays are kept in
     cell order, see ``spatial_keys``), the candidates of that cell's 27 buckets are gathered
     once into contiguous scratch arrays, so the distance test per particle is a vectorisable
-    loop (pass 1: distances, pass 2: compaction into the list).
+    loop (``_select``).
     """
     n = x.shape[0]
     h2 = h * h
@@ -178,13 +194,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
                         cys[nc] = x[j, 1]
                         czs[nc] = x[j, 2]
                         nc += 1
-            k = 0
-            for q in range(nc):  # distance test and branch-free compaction
-                rx = xi - cxs[q]
-                ry = yi - cys[q]
-                rz = zi - czs[q]
-                sel[k] = cid[q]
-                k += rx * rx + ry * ry + rz * rz < h2
+            k = _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel)
             _store(i, sel, k, nbr, cnt, overflow)
 
 
@@ -225,52 +235,61 @@ def spatial_keys(x, inv_h, keys, box):
     return nx * ny * nz
 
 
+CELL_CHUNK = 32
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
     """Neighbour lists of particles stored in dense cell order (``spatial_keys``).
 
     Cell ``L = (cz ny + cy) nx + cx`` holds particles ``cell_start[L]:cell_start[L+1]``, so
-    the three cells ``dx = -1, 0, 1`` of a row are one contiguous range: 9 ranges, no hashing,
-    no gathering. Same result as ``build_neighbor_list`` (the tests check both).
+    the three cells ``dx = -1, 0, 1`` of a row are one contiguous range: 9 ranges, no hashing.
+    Works cell by cell: the candidates of a cell's 27 neighbour cells are gathered once into
+    contiguous coordinate arrays shared by all its particles, so each particle's distance test
+    is a vectorised pass followed by a branch-free compaction (measured at 97k particles, 2
+    threads: 0.10-0.15 us per particle against 0.20 testing in place). Same result as
+    ``build_neighbor_list`` (the tests check both).
     """
-    n = x.shape[0]
     h2 = h * h
-    inv_h = 1.0 / h
-    lx = box[0]
-    ly = box[1]
-    lz = box[2]
     nx = box[3]
     ny = box[4]
     nz = box[5]
-    n_chunks = (n + CHUNK - 1) // CHUNK
+    n_cells = nx * ny * nz
+    n_chunks = (n_cells + CELL_CHUNK - 1) // CELL_CHUNK
     for c in prange(n_chunks):
-        sel = np.empty(1024, np.int32)
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-            xi = x[i, 0]
-            yi = x[i, 1]
-            zi = x[i, 2]
-            cx = np.int64(math.floor(xi * inv_h)) - lx
-            cy = np.int64(math.floor(yi * inv_h)) - ly
-            cz = np.int64(math.floor(zi * inv_h)) - lz
+        size = 512
+        cid, cxs, cys, czs, r2s, sel = _scratch(size)
+        for L in range(c * CELL_CHUNK, min(n_cells, (c + 1) * CELL_CHUNK)):
+            i0 = cell_start[L]
+            i1 = cell_start[L + 1]
+            if i1 == i0:
+                continue
+            cx = L % nx
+            cy = (L // nx) % ny
+            cz = L // (nx * ny)
             x0 = max(cx - 1, 0)
             x1 = min(cx + 1, nx - 1)
-            k = 0
+            total = 0
             for z in range(max(cz - 1, 0), min(cz + 2, nz)):
                 for y in range(max(cy - 1, 0), min(cy + 2, ny)):
                     row = (z * ny + y) * nx
-                    j0 = cell_start[row + x0]
-                    j1 = cell_start[row + x1 + 1]
-                    if k + (j1 - j0) > sel.shape[0]:
-                        grown = np.empty(2 * (k + (j1 - j0)), np.int32)
-                        grown[:k] = sel[:k]
-                        sel = grown
-                    for j in range(j0, j1):
-                        rx = xi - x[j, 0]
-                        ry = yi - x[j, 1]
-                        rz = zi - x[j, 2]
-                        sel[k] = j
-                        k += rx * rx + ry * ry + rz * rz < h2
-            _store(i, sel, k, nbr, cnt, overflow)
+                    total += cell_start[row + x1 + 1] - cell_start[row + x0]
+            if total > size:
+                size = 2 * total
+                cid, cxs, cys, czs, r2s, sel = _scratch(size)
+            nc = 0
+            for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+                for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    row = (z * ny + y) * nx
+                    for j in range(cell_start[row + x0], cell_start[row + x1 + 1]):
+                        cid[nc] = j
+                        cxs[nc] = x[j, 0]
+                        cys[nc] = x[j, 1]
+                        czs[nc] = x[j, 2]
+                        nc += 1
+            for i in range(i0, i1):
+                k = _select(x[i, 0], x[i, 1], x[i, 2], cid, cxs, cys, czs, nc, h2, r2s, sel)
+                _store(i, sel, k, nbr, cnt, overflow)
 
 
 @njit(cache=True)
