@@ -1,10 +1,25 @@
-"""``sph-bullet bench``: throughput of the fluid core per preset, particle count and threads.
+"""``sph-bullet bench``: speed as a measured product figure.
 
-Medians of repeated runs, the first (compiling) step apart; phases in microseconds per
-particle-step. ``--quick`` (10k particles, 1 and 2 threads) finishes in well under a minute.
+- throughput per preset, particle count (10k, 100k, 1M) and thread count (1 and all):
+  particle-steps and neighbour pairs per second, microseconds per particle-step per phase;
+  medians of repeated runs with the first (compiling) step apart (``measure``);
+- compile time in fresh processes, cold (empty Numba cache) and cached (``compile_times``);
+- scaling: time per step against particle count, the fitted exponent (``scaling``);
+- collisions: a collider scene in cached and direct mode, the collision share of the step
+  (``collisions``);
+- memory: peak resident bytes per particle (``memory_per_particle``).
+
+Run time against error (the dam break) and the SPlisHSPlasH comparison take minutes:
+``benchmarks/pareto.py`` and ``benchmarks/peer_dam_break.py``. ``--quick`` (10k and 40k
+particles, the cached compile only) finishes in under a minute.
 """
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numba
@@ -53,22 +68,206 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         numba.set_num_threads(old)
 
 
+def _subprocess(code: str, env: dict | None = None) -> dict:
+    """Run ``code`` in a fresh interpreter; its last stdout line is JSON."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=dict(os.environ, **(env or {})), check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+_FIRST_STEPS = """
+import json, time
+t0 = time.perf_counter()
+from sph_bullet.bench import measure
+t_import = time.perf_counter() - t0
+out = {"import_s": t_import}
+for preset in ("seed", "wcsph", "dfsph"):
+    out[preset] = measure(2000, preset, steps=1, repeats=1)["first_step_s"]
+print(json.dumps(out))
+"""
+
+
+def compile_times(cold: bool = True) -> dict:
+    """Seconds of the import and of each preset's first step in fresh processes: ``cold``
+    with an empty Numba cache (everything compiles), ``cached`` with the cache it left."""
+    with tempfile.TemporaryDirectory() as d:
+        env = {"NUMBA_CACHE_DIR": d}
+        out = {}
+        if cold:
+            out["cold"] = _subprocess(_FIRST_STEPS, env)
+        else:
+            _subprocess(_FIRST_STEPS, env)
+        out["cached"] = _subprocess(_FIRST_STEPS, env)
+    return out
+
+
+def scaling(cases: list[dict], preset: str = "wcsph") -> dict:
+    """Least-squares exponent of time per step against particle count, ``t ~ N^k``, over the
+    throughput cases of one preset at the largest thread count."""
+    t = max(c["threads"] for c in cases)
+    pts = sorted((c["particles"], c["particles"] / c["particle_steps_per_s"]) for c in cases
+                 if c["preset"] == preset and c["threads"] == t)
+    if len(pts) < 2:
+        return {"preset": preset, "threads": t, "exponent": None, "points": pts}
+    n, s = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    k = float(np.polyfit(n, s, 1)[0])
+    return {"preset": preset, "threads": t, "exponent": k,
+            "points": [{"particles": a, "s_per_step": b} for a, b in pts]}
+
+
+_MEMORY = """
+import json, resource, sys
+from sph_bullet.bench import measure
+r = measure(%d, %r, steps=3, repeats=1)
+print(json.dumps({"particles": r["particles"],
+                  "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def memory_per_particle(particles: int = 1_000_000, preset: str = "wcsph",
+                        base: int = 20_000) -> dict:
+    """Peak resident bytes per particle: the peak RSS of a fresh process stepping ``particles``
+    less that of one stepping ``base`` (interpreter, libraries and compiled code cancel),
+    over the difference in particle count. Linux ``ru_maxrss`` (KiB). A first run fills the Numba
+    cache, so no compilation (whose peak outgrows 100k particles' data) is counted."""
+    _subprocess(_MEMORY % (base, preset))  # fills the Numba cache: no compiler peak below
+    small = _subprocess(_MEMORY % (base, preset))
+    big = _subprocess(_MEMORY % (particles, preset))
+    per = (big["peak_rss"] - small["peak_rss"]) / (big["particles"] - small["particles"])
+    return {"preset": preset, "particles": big["particles"], "peak_rss": big["peak_rss"],
+            "bytes_per_particle": per}
+
+
+def collisions(scene_path: str, steps: int = 20, modes=("cached", "direct")) -> list[dict]:
+    """A collider scene stepped in each collider mode: seconds per step and the share of the
+    step spent on collider queries (``walls``) and contact resolution (``collisions``)."""
+    import dataclasses
+
+    from .config import load_scene
+    from .simulation import Simulation
+    rows = []
+    base = load_scene(scene_path)
+    for mode in modes:
+        scene = dataclasses.replace(
+            base, colliders=tuple(dataclasses.replace(c, mode=mode) for c in base.colliders))
+        sim = Simulation.from_scene(scene)
+        try:
+            sim.step()
+            sim.timer.reset()
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                sim.step()
+            wall = time.perf_counter() - t0
+            sec = sim.timer.seconds
+            share = (sec.get("walls", 0.0) + sec.get("collisions", 0.0)) / max(wall, 1e-12)
+            rows.append({"scene": base.name, "mode": mode, "particles": int(sim.state.n),
+                         "steps": steps, "s_per_step": wall / steps, "collision_share": share,
+                         "queries": int(sim.colliders.queries),
+                         "phases_s": {k: round(v, 5) for k, v in sec.items()}})
+        finally:
+            sim.close()
+    cached = next((r for r in rows if r["mode"] == "cached"), None)
+    for r in rows:
+        if cached:
+            r["step_vs_cached"] = r["s_per_step"] / cached["s_per_step"]
+    return rows
+
+
+SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes")
+
+
 def run_bench(quick=False, echo=True):
-    sizes = [10_000] if quick else [10_000, 100_000, 1_000_000]
+    sizes = [10_000, 40_000] if quick else [10_000, 100_000, 1_000_000]
     threads = sorted({1, numba.config.NUMBA_NUM_THREADS})
     cases = []
     for n in sizes:
         for preset in ("seed", "wcsph", "dfsph"):
             for t in threads:
+                if quick and n > sizes[0] and t != threads[-1]:
+                    continue
                 steps = 10 if n >= 1_000_000 else 20
                 r = measure(n, preset, t, steps=steps, repeats=3 if not quick else 2)
                 cases.append(r)
                 if echo:
                     print(f"{r['name']:<22} {r['particle_steps_per_s'] / 1e6:6.2f} M "
                           f"particle-steps/s  {r['us_per_particle_step']:.3f} us/particle-step "
-                          f" " + " ".join(f"{k}={v:.3f}" for k, v in r["phases"].items()))
+                          f"{r['pairs_per_s'] / 1e6:7.1f} M pairs/s  "
+                          + " ".join(f"{k}={v:.3f}" for k, v in r["phases"].items()))
     base = next((c for c in cases if c["preset"] == "wcsph" and c["threads"] == 1), None)
     if base:
         for c in cases:
             c["speed_vs_wcsph_1_thread"] = c["particle_steps_per_s"] / base["particle_steps_per_s"]
-    return {"cases": cases, "quick": quick}
+    out = {"quick": quick, "cases": cases}
+    out["scaling"] = [scaling(cases, p) for p in ("seed", "wcsph", "dfsph")]
+    if echo:
+        for s in out["scaling"]:
+            print(f"scaling {s['preset']:<6} time per step ~ N^{s['exponent']:.3f} "
+                  f"({s['threads']} threads, N = {sizes[0]} .. {sizes[-1]})")
+    out["compile"] = compile_times(cold=not quick)
+    if echo:
+        for k, v in out["compile"].items():
+            print(f"compile {k:<6} import {v['import_s']:.2f} s, first step "
+                  + ", ".join(f"{p} {v[p]:.2f} s" for p in ("seed", "wcsph", "dfsph")))
+    out["collisions"] = []
+    for name in ("pool", "obstacles"):
+        out["collisions"] += collisions(os.path.join(SCENES, f"{name}.toml"),
+                                        steps=5 if quick else 20,
+                                        modes=("cached",) if quick else ("cached", "direct"))
+    if echo:
+        for r in out["collisions"]:
+            print(f"collisions {r['scene']:<9} {r['mode']:<6} {r['particles']} particles: "
+                  f"{r['s_per_step'] * 1e3:7.2f} ms/step, collision share "
+                  f"{r['collision_share']:.1%}, x{r.get('step_vs_cached', 1.0):.2f} the cached step")
+    out["memory"] = memory_per_particle(100_000 if quick else 1_000_000)
+    if echo:
+        m = out["memory"]
+        print(f"memory {m['preset']} {m['particles']} particles: peak "
+              f"{m['peak_rss'] / 2**20:.0f} MiB, {m['bytes_per_particle']:.0f} bytes/particle")
+    return out
+
+
+# -- run time against error ----------------------------------------------------------------
+
+PARETO_CONFIGS = (
+    # (preset, spacing m, cfl; 0 = the preset's) of the Martin & Moyce dam break
+    # (validate.dam_break, a = 0.12 m: spacings that divide it). dfsph's step is bound by the
+    # quarter-spacing displacement limit, not by its CFL number, so only its resolution varies.
+    ("seed", 0.024, 0.0), ("seed", 0.012, 0.0), ("seed", 0.008, 0.0),
+    ("wcsph", 0.024, 0.2), ("wcsph", 0.024, 0.4), ("wcsph", 0.012, 0.2),
+    ("wcsph", 0.012, 0.4), ("wcsph", 0.008, 0.4), ("wcsph", 0.006, 0.4),
+    ("dfsph", 0.024, 0.0), ("dfsph", 0.012, 0.0), ("dfsph", 0.008, 0.0), ("dfsph", 0.006, 0.0),
+)
+PARETO_QUICK = (("seed", 0.024, 0.0), ("wcsph", 0.024, 0.2), ("wcsph", 0.024, 0.4),
+                ("dfsph", 0.024, 0.0))
+
+
+def pareto_front(points) -> list[bool]:
+    """For (cost, error) pairs, whether each is on the Pareto front: no other point is at
+    most as costly and at most as wrong while better in one of the two."""
+    pts = [(float(c), float(e)) for c, e in points]
+    return [not any((c2 <= c and e2 <= e) and (c2 < c or e2 < e) for c2, e2 in pts)
+            for c, e in pts]
+
+
+def dam_break_sweep(configs=PARETO_CONFIGS, echo=True) -> list[dict]:
+    """The dam break of the validation suite per (preset, spacing, cfl): wall time (s), front
+    RMS error in Z over T <= 3, steps, particles; ``pareto`` marks the front of wall time
+    against error, the presets and settings a user would pick from."""
+    from .validate import dam_break
+    rows = []
+    for preset, spacing, cfl in configs:
+        dam_break(preset, spacing=0.024, t_max=0.05, **({"cfl": cfl} if cfl else {}))  # compile
+        r = dam_break(preset, spacing=spacing, **({"cfl": cfl} if cfl else {}))
+        rows.append({"preset": preset, "spacing": spacing, "cfl": cfl,
+                     "particles": r["particles"], "steps": r["steps"],
+                     "wall_time": r["wall_time"], "front_rms": r["value"],
+                     "height_rms": r["height_rms"],
+                     "mean_density_error": r["mean_density_error"]})
+        if echo:
+            x = rows[-1]
+            print(f"dam break {preset:<6} spacing {spacing:.3f} cfl {cfl or 'fixed dt':<4} "
+                  f"{x['particles']:6d} particles {x['steps']:6d} steps "
+                  f"{x['wall_time']:7.1f} s  front RMS {x['front_rms']:.3f}")
+    for r, on in zip(rows, pareto_front([(r["wall_time"], r["front_rms"]) for r in rows])):
+        r["pareto"] = on
+    return rows

@@ -56,16 +56,21 @@ class FluidState:
 
 
 def block_counts(lo, hi, spacing: float) -> np.ndarray:
-    """Particles per axis that fill the box [lo, hi] at ``spacing`` (at least one)."""
+    """Particles per axis that fit in the box [lo, hi] at ``spacing`` (at least one).
+
+    Whole cells only (rounded down, to a relative 1e-6): a box that is not a whole number of
+    spacings is filled short of its upper faces rather than past them, so no particle starts
+    closer than half a spacing to a wall the box touches (rounding to the nearest put the last
+    layer on the wall, and the fluid launched itself off it: a 0.12 m column at 0.016 m)."""
     ext = np.asarray(hi, float) - np.asarray(lo, float)
-    return np.maximum(np.rint(ext / spacing).astype(np.int64), 1)
+    return np.maximum(np.floor(ext / spacing * (1.0 + 1e-6)).astype(np.int64), 1)
 
 
 def sample_block(lo, hi, spacing: float) -> np.ndarray:
     """Cubic lattice of particles filling [lo, hi]; particle centres half a spacing inside.
 
     Returns (n, 3) float64. Each particle stands for a cell of volume spacing^3, so the block's
-    fluid volume is ``n * spacing^3`` (the box rounded to whole cells).
+    fluid volume is ``n * spacing^3`` (the box rounded down to whole cells).
     """
     lo = np.asarray(lo, float)
     counts = block_counts(lo, hi, spacing)

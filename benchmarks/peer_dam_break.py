@@ -1,0 +1,89 @@
+"""Side by side with SPlisHSPlasH: its DamBreakModel (``scenes/peer_dam_break.toml``: a 1 m
+cube of water in a 4 x 1.5 x 3 m tank, spacing 0.02 m, 1 simulated second) per preset.
+
+    python benchmarks/peer_dam_break.py [--presets dfsph,wcsph,seed] [--duration S] [--json]
+
+Reports wall time per simulated second, steps, mean time step, microseconds per
+particle-step and the mean density error over the run (compression only, as SPlisHSPlasH
+reports it). The reference (issue 6, measured on the same 2 cores): SPlisHSPlasH 2.16 takes
+about 156 s per simulated second with DFSPH (average dt 2e-3 s) and 396 s with WCSPH (dt 4e-4 s).
+The compile is done beforehand on a short run and not counted. ``density_tolerance`` is the
+scene's (0.05 %) for dfsph; the other presets drop it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import tomllib
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from sph_bullet.config import scene_from_dict  # noqa: E402
+from sph_bullet.simulation import Simulation  # noqa: E402
+
+SCENE = os.path.join(ROOT, "scenes", "peer_dam_break.toml")
+PEER = {"dfsph": 156.0, "wcsph": 396.0}  # SPlisHSPlasH 2.16, s of wall time per simulated s
+
+
+def scene_for(preset: str, spacing: float | None = None):
+    with open(SCENE, "rb") as f:
+        data = tomllib.load(f)
+    data["fluid"]["preset"] = preset
+    if preset != "dfsph":
+        data["fluid"].pop("density_tolerance", None)
+    if spacing:
+        data["fluid"]["spacing"] = spacing
+    return scene_from_dict(data, SCENE)
+
+
+def run(preset: str, duration: float, spacing: float | None = None) -> dict:
+    warm = Simulation.from_scene(scene_for(preset, 0.1))
+    warm.step()
+    warm.close()
+    sim = Simulation.from_scene(scene_for(preset, spacing))
+    errs = []
+    t0 = time.perf_counter()
+    while sim.state.t < duration - 1e-12:
+        sim.step(duration - sim.state.t)
+        errs.append(sim.density_error()[0])
+    wall = time.perf_counter() - t0
+    n, steps = sim.state.n, sim.state.steps
+    out = {"preset": preset, "particles": n, "sim_time": sim.state.t, "steps": steps,
+           "wall_time": wall, "wall_per_sim_second": wall / sim.state.t,
+           "mean_dt": sim.state.t / steps, "us_per_particle_step": wall * 1e6 / (n * steps),
+           "mean_density_error": sum(errs) / len(errs), "escaped": sim.escaped,
+           "phases_s": {k: round(v, 2) for k, v in sim.timer.seconds.items()}}
+    if preset in PEER:
+        out["splishsplash_wall_per_sim_second"] = PEER[preset]
+        out["speedup_vs_splishsplash"] = PEER[preset] / out["wall_per_sim_second"]
+    sim.close()
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", default="dfsph,wcsph,seed")
+    ap.add_argument("--duration", type=float, default=1.0)
+    ap.add_argument("--spacing", type=float, default=None, help="override (default 0.02 m)")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    rows = []
+    for preset in a.presets.split(","):
+        r = run(preset.strip(), a.duration, a.spacing)
+        rows.append(r)
+        print(f"{r['preset']:<6} {r['particles']} particles: {r['wall_per_sim_second']:.1f} s "
+              f"wall per simulated s, {r['steps']} steps (mean dt {r['mean_dt']:.2e} s), "
+              f"{r['us_per_particle_step']:.2f} us/particle-step, mean density error "
+              f"{r['mean_density_error']:.3%}"
+              + (f", {r['speedup_vs_splishsplash']:.2f}x SPlisHSPlasH" if "speedup_vs_splishsplash" in r else ""),
+              flush=True)
+    if a.json:
+        print(json.dumps({"runs": rows}))
+
+
+if __name__ == "__main__":
+    main()
