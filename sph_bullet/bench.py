@@ -63,6 +63,7 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
                 "particle_steps_per_s": steps * st.n / med,
                 "us_per_particle_step": med * 1e6 / (steps * st.n),
                 "pairs_per_s": f.grid.pairs * steps / med, "first_step_s": first,
+                "pairs_per_particle": f.grid.pairs / st.n,
                 "phases": {a: round(b, 4) for a, b in phases[k].items()}}
     finally:
         numba.set_num_threads(old)
@@ -89,16 +90,13 @@ print(json.dumps(out))
 
 def compile_times(cold: bool = True) -> dict:
     """Seconds of the import and of each preset's first step in fresh processes: ``cold``
-    with an empty Numba cache (everything compiles), ``cached`` with the cache it left."""
+    with an empty Numba cache (everything compiles), then ``cached`` from the cache it left;
+    without ``cold``, ``cached`` from the default cache (the user's, already filled)."""
+    if not cold:
+        return {"cached": _subprocess(_FIRST_STEPS)}
     with tempfile.TemporaryDirectory() as d:
         env = {"NUMBA_CACHE_DIR": d}
-        out = {}
-        if cold:
-            out["cold"] = _subprocess(_FIRST_STEPS, env)
-        else:
-            _subprocess(_FIRST_STEPS, env)
-        out["cached"] = _subprocess(_FIRST_STEPS, env)
-    return out
+        return {"cold": _subprocess(_FIRST_STEPS, env), "cached": _subprocess(_FIRST_STEPS, env)}
 
 
 def scaling(cases: list[dict], preset: str = "wcsph") -> dict:
@@ -116,11 +114,11 @@ def scaling(cases: list[dict], preset: str = "wcsph") -> dict:
 
 
 _MEMORY = """
-import json, resource, sys
+import json
 from sph_bullet.bench import measure
 r = measure(%d, %r, steps=3, repeats=1)
-print(json.dumps({"particles": r["particles"],
-                  "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]
+print(json.dumps({"particles": r["particles"], "peak_rss": int(hwm) * 1024}))
 """
 
 
@@ -128,7 +126,8 @@ def memory_per_particle(particles: int = 1_000_000, preset: str = "wcsph",
                         base: int = 20_000) -> dict:
     """Peak resident bytes per particle: the peak RSS of a fresh process stepping ``particles``
     less that of one stepping ``base`` (interpreter, libraries and compiled code cancel),
-    over the difference in particle count. Linux ``ru_maxrss`` (KiB). A first run fills the Numba
+    over the difference in particle count. Linux ``VmHWM`` (``ru_maxrss`` would carry a large
+    parent's peak into its children). A first run fills the Numba
     cache, so no compilation (whose peak outgrows 100k particles' data) is counted."""
     _subprocess(_MEMORY % (base, preset))  # fills the Numba cache: no compiler peak below
     small = _subprocess(_MEMORY % (base, preset))

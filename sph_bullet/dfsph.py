@@ -34,10 +34,14 @@ from .density import summation_density
 from .forces import VISC_MODEL, wcsph_forces
 from .kernels import KERNEL_NAMES, accurate_dwdr, table_lookup
 
+# PAIR_LOOPS: the pair loops below carry no branch (the self pair's r = 0 gives zero through
+# ``r + tiny`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
+
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_alpha(x, nbr, cnt, vol, h, kind, wall_d, wall_n, dphi, alpha):
     n_walls = wall_d.shape[0]
+    tiny = 1e-9 * h  # r + tiny: the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
     for i in prange(x.shape[0]):
         sx = 0.0
         sy = 0.0
@@ -45,15 +49,11 @@ def dfsph_alpha(x, nbr, cnt, vol, h, kind, wall_d, wall_n, dphi, alpha):
         sq = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
-            if j == i:
-                continue
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
             r = math.sqrt(rx * rx + ry * ry + rz * rz)
-            if r <= 0.0:
-                continue
-            gw = vol * accurate_dwdr(kind, r, h) / r
+            gw = vol * accurate_dwdr(kind, r, h) / (r + tiny)
             gx = gw * rx
             gy = gw * ry
             gz = gw * rz
@@ -87,20 +87,17 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
     """
     n = x.shape[0]
     n_walls = wall_d.shape[0]
+    tiny = 1e-9 * h
     total = 0.0
     for i in prange(n):
         div = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
-            if j == i:
-                continue
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
             r = math.sqrt(rx * rx + ry * ry + rz * rz)
-            if r <= 0.0:
-                continue
-            gw = vol * accurate_dwdr(kind, r, h) / r
+            gw = vol * accurate_dwdr(kind, r, h) / (r + tiny)
             div += gw * ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
                          + (v[i, 2] - v[j, 2]) * rz)
         for c in range(n_walls):
@@ -125,6 +122,7 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
 def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
     """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]."""
     n_walls = wall_d.shape[0]
+    tiny = 1e-9 * h
     for i in prange(x.shape[0]):
         ki = k_in[i]
         ax = 0.0
@@ -132,18 +130,11 @@ def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
         az = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
-            if j == i:
-                continue
-            ks = ki + k_in[j]
-            if ks == 0.0:
-                continue
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
             r = math.sqrt(rx * rx + ry * ry + rz * rz)
-            if r <= 0.0:
-                continue
-            gw = ks * vol * accurate_dwdr(kind, r, h) / r
+            gw = (ki + k_in[j]) * vol * accurate_dwdr(kind, r, h) / (r + tiny)
             ax += gw * rx
             ay += gw * ry
             az += gw * rz

@@ -198,11 +198,31 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
             _store(i, sel, k, nbr, cnt, overflow)
 
 
+TILE = 8
+
+
+@njit(cache=True, inline="always")
+def _row(y, z, nty):
+    """Index of the row of cells (y, z) (a row runs along x) in the tiled order: the (y, z)
+    plane in tiles of TILE x TILE rows, row-major inside a tile. A cell's 9 neighbour rows
+    then lie within a few tiles' rows of it instead of a whole z plane away: at 1M particles
+    a plane of cells is 3.8 MB of positions and velocities, a tile row 0.3 MB (fits in L2)."""
+    return (((z // TILE) * nty + y // TILE) * TILE + z % TILE) * TILE + y % TILE
+
+
+@njit(cache=True, inline="always")
+def _row_yz(r, nty):
+    """(y, z) of row ``r``: the inverse of ``_row``."""
+    t = r // (TILE * TILE)
+    return (t % nty) * TILE + r % TILE, (t // nty) * TILE + (r // TILE) % TILE
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def spatial_keys(x, inv_h, keys, box):
-    """Linear index of each particle's cell in the particles' bounding box of cells (x fastest);
-    returns the number of cells. Sorting by it (a counting sort, O(n)) keeps particles of one
-    cell together and neighbouring cells close in memory."""
+    """Linear index of each particle's cell in the particles' bounding box of cells, x fastest
+    along rows of cells and the rows in tiles (``_row``); returns the number of cells (tiles
+    padded). Sorting by it (a counting sort, O(n)) keeps particles of one cell together,
+    a row's cells contiguous, and neighbouring rows close in memory."""
     n = x.shape[0]
     if n == 0:
         return 1
@@ -225,14 +245,16 @@ def spatial_keys(x, inv_h, keys, box):
     box[3] = nx
     box[4] = ny
     box[5] = nz
-    if nx * ny * nz > 8 * n + 1024:
+    nty = (ny + TILE - 1) // TILE
+    cells = nx * nty * ((nz + TILE - 1) // TILE) * TILE * TILE
+    if cells > 8 * n + 4096:
         return -1  # too sparse for a counting sort: the caller keeps the hash order
     for i in prange(n):
         cx = np.int64(math.floor(x[i, 0] * inv_h)) - lo[0]
         cy = np.int64(math.floor(x[i, 1] * inv_h)) - lo[1]
         cz = np.int64(math.floor(x[i, 2] * inv_h)) - lo[2]
-        keys[i] = (cz * ny + cy) * nx + cx
-    return nx * ny * nz
+        keys[i] = _row(cy, cz, nty) * nx + cx
+    return cells
 
 
 CELL_CHUNK = 32
@@ -242,7 +264,7 @@ CELL_CHUNK = 32
 def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
     """Neighbour lists of particles stored in dense cell order (``spatial_keys``).
 
-    Cell ``L = (cz ny + cy) nx + cx`` holds particles ``cell_start[L]:cell_start[L+1]``, so
+    Cell ``L = _row(cy, cz) nx + cx`` holds particles ``cell_start[L]:cell_start[L+1]``, so
     the three cells ``dx = -1, 0, 1`` of a row are one contiguous range: 9 ranges, no hashing.
     Works cell by cell: the candidates of a cell's 27 neighbour cells are gathered once into
     contiguous coordinate arrays shared by all its particles, so each particle's distance test
@@ -254,7 +276,8 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
     nx = box[3]
     ny = box[4]
     nz = box[5]
-    n_cells = nx * ny * nz
+    nty = (ny + TILE - 1) // TILE
+    n_cells = cell_start.shape[0] - 1
     n_chunks = (n_cells + CELL_CHUNK - 1) // CELL_CHUNK
     for c in prange(n_chunks):
         size = 512
@@ -265,14 +288,13 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
             if i1 == i0:
                 continue
             cx = L % nx
-            cy = (L // nx) % ny
-            cz = L // (nx * ny)
+            cy, cz = _row_yz(L // nx, nty)
             x0 = max(cx - 1, 0)
             x1 = min(cx + 1, nx - 1)
             total = 0
             for z in range(max(cz - 1, 0), min(cz + 2, nz)):
                 for y in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    row = (z * ny + y) * nx
+                    row = _row(y, z, nty) * nx
                     total += cell_start[row + x1 + 1] - cell_start[row + x0]
             if total > size:
                 size = 2 * total
@@ -280,7 +302,7 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
             nc = 0
             for z in range(max(cz - 1, 0), min(cz + 2, nz)):
                 for y in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    row = (z * ny + y) * nx
+                    row = _row(y, z, nty) * nx
                     for j in range(cell_start[row + x0], cell_start[row + x1 + 1]):
                         cid[nc] = j
                         cxs[nc] = x[j, 0]
@@ -373,7 +395,8 @@ class HashGrid:
         """
         self.overflow[0] = 0
         if dense and self.dense_cells >= 0:
-            build_neighbor_list_dense(x, self.h, self.box, self.spatial_start, self.nbr,
+            build_neighbor_list_dense(x, self.h, self.box,
+                                      self.spatial_start[: self.dense_cells + 1], self.nbr,
                                       self.cnt, self.overflow)
         else:
             self.sort(x)

@@ -26,8 +26,14 @@ def test_spatial_order_is_a_permutation_in_cell_order():
     o = g.spatial_order(x).copy()
     assert sorted(o.tolist()) == list(range(2000))
     c = np.floor(x[o] / 0.05).astype(int)
-    lin = (c[:, 2] * 100 + c[:, 1]) * 100 + c[:, 0]
-    assert np.all(np.diff(lin) >= 0)
+    c -= c.min(axis=0)  # 12 cells a side: more than one 8 x 8 tile of rows in y and z
+    # tiles of rows in (z, y), rows inside a tile, then x along the row: already sorted
+    key = np.ravel_multi_index((c[:, 2] // 8, c[:, 1] // 8, c[:, 2] % 8, c[:, 1] % 8, c[:, 0]),
+                               (2, 2, 8, 8, 12))
+    assert np.all(np.diff(key) >= 0)
+    cells = [tuple(r) for r in c]
+    runs = [cells[0]] + [b for a, b in zip(cells, cells[1:]) if a != b]
+    assert len(runs) == len(set(cells))  # each cell's particles are one contiguous run
 
 
 def _hashed(x, h, n_h=None, reorder=False, cap=512):

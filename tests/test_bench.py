@@ -1,0 +1,53 @@
+"""The benchmark's figures: what they compute, not how fast this machine is (no wall-clock
+assertions; speed is reported by ``sph-bullet bench``)."""
+import os
+
+import numpy as np
+import pytest
+
+from sph_bullet import bench
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_pareto_front_keeps_only_the_non_dominated():
+    pts = [(1.0, 0.5), (2.0, 0.2), (3.0, 0.3), (0.5, 0.9), (2.0, 0.25), (4.0, 0.1)]
+    assert bench.pareto_front(pts) == [True, True, False, True, False, True]
+    assert bench.pareto_front([(1.0, 1.0), (1.0, 1.0)]) == [True, True]  # ties both stay
+
+
+def test_scaling_recovers_the_exponent_of_a_power_law():
+    cases = [{"preset": "wcsph", "threads": 2, "particles": n,
+              "particle_steps_per_s": n / (1e-7 * n ** 1.3)} for n in (1e4, 1e5, 1e6)]
+    cases.append({"preset": "wcsph", "threads": 1, "particles": 1e4, "particle_steps_per_s": 1.0})
+    s = bench.scaling(cases)
+    assert s["threads"] == 2
+    assert s["exponent"] == pytest.approx(1.3, abs=1e-9)
+    assert bench.scaling(cases[:1])["exponent"] is None
+
+
+def test_measure_counts_particles_pairs_and_phases():
+    r = bench.measure(2000, "wcsph", steps=2, repeats=1)
+    assert r["particles"] == 13 ** 3
+    # a cubic lattice at h = 2 spacings: 33 within h inside (self included), fewer at faces
+    assert 15.0 < r["pairs_per_particle"] < 34.0
+    assert {"neighbors", "density", "pressure", "forces", "integration"} <= set(r["phases"])
+    total = sum(r["phases"].values())
+    assert total == pytest.approx(r["us_per_particle_step"], rel=0.25)
+
+
+def test_collisions_cached_mode_queries_pybullet_less():
+    rows = bench.collisions(os.path.join(ROOT, "scenes", "obstacles.toml"), steps=2)
+    by = {r["mode"]: r for r in rows}
+    assert set(by) == {"cached", "direct"}
+    assert by["direct"]["queries"] > 10 * max(by["cached"]["queries"], 1)
+    for r in rows:
+        assert 0.0 < r["collision_share"] < 1.0
+        assert r["particles"] == by["cached"]["particles"]
+
+
+def test_memory_per_particle_is_under_a_kibibyte():
+    m = bench.memory_per_particle(40_000, base=8_000)
+    # measured 571 bytes per particle at 100k (wcsph); the issue's target is 1 KiB
+    assert 100.0 < m["bytes_per_particle"] < 1024.0
+    assert np.isfinite(m["peak_rss"])
