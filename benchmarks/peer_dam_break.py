@@ -45,17 +45,22 @@ def run(preset: str, duration: float, spacing: float | None = None) -> dict:
     warm.step()
     warm.close()
     sim = Simulation.from_scene(scene_for(preset, spacing))
-    errs = []
+    errs, iters = [], [0, 0]
+    solver = sim.fluid.pressure
     t0 = time.perf_counter()
     while sim.state.t < duration - 1e-12:
         sim.step(duration - sim.state.t)
         errs.append(sim.density_error()[0])
+        iters[0] += getattr(solver, "iterations_density", 0)
+        iters[1] += getattr(solver, "iterations_divergence", 0)
     wall = time.perf_counter() - t0
     n, steps = sim.state.n, sim.state.steps
     out = {"preset": preset, "particles": n, "sim_time": sim.state.t, "steps": steps,
            "wall_time": wall, "wall_per_sim_second": wall / sim.state.t,
            "mean_dt": sim.state.t / steps, "us_per_particle_step": wall * 1e6 / (n * steps),
            "mean_density_error": sum(errs) / len(errs), "escaped": sim.escaped,
+           "density_iterations_per_step": iters[0] / len(errs),
+           "divergence_iterations_per_step": iters[1] / len(errs),
            "phases_s": {k: round(v, 2) for k, v in sim.timer.seconds.items()}}
     if preset in PEER:
         out["splishsplash_wall_per_sim_second"] = PEER[preset]

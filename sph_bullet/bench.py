@@ -153,6 +153,7 @@ def collisions(scene_path: str, steps: int = 20, modes=("cached", "direct")) -> 
         try:
             sim.step()
             sim.timer.reset()
+            q0 = sim.colliders.queries  # the cached grid's build (at load) is not counted
             t0 = time.perf_counter()
             for _ in range(steps):
                 sim.step()
@@ -161,7 +162,7 @@ def collisions(scene_path: str, steps: int = 20, modes=("cached", "direct")) -> 
             share = (sec.get("walls", 0.0) + sec.get("collisions", 0.0)) / max(wall, 1e-12)
             rows.append({"scene": base.name, "mode": mode, "particles": int(sim.state.n),
                          "steps": steps, "s_per_step": wall / steps, "collision_share": share,
-                         "queries": int(sim.colliders.queries),
+                         "queries_per_step": (sim.colliders.queries - q0) / steps,
                          "phases_s": {k: round(v, 5) for k, v in sec.items()}})
         finally:
             sim.close()

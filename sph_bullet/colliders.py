@@ -39,9 +39,10 @@ import pybullet as pb
 
 from .params import ConfigError
 from .kernels import kernel_function, wall_tables
-from .walls import FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, sph_distance
+from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
+                    sph_distance)
 
-GRID_VERSION = 4  # bump when the cached grid contents change
+GRID_VERSION = 5  # bump when the cached grid contents change
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
 
@@ -338,9 +339,65 @@ class ColliderSet:
         dist = np.minimum(approx, band)
         normal = np.zeros((len(fine), 3))
         d_near, n_near = query(fine[near])
+        self._sign_behind_mesh(c, fine[near], d_near, n_near, cell)
         dist[near] = np.minimum(d_near, band)
         normal[near] = n_near
         return dist.reshape(tuple(dims)), normal.reshape(tuple(dims) + (3,))
+
+    def _sign_behind_mesh(self, c: Collider, points, d, nrm, cell: float):
+        """Grid nodes behind an oriented mesh get a negative distance and the normal that
+        points back to the front, in place.
+
+        PyBullet's concave meshes are two-sided: the distance is unsigned and the normal points
+        away from the nearest face on either side, so a particle that got past a zero-thickness
+        face (a pool's riser) was held on the wrong side and kept leaking. The mesh file's
+        winding says which side is open (the pool's faces point into the basin): behind every
+        nearby face is solid, as inside a box is. Done only when the triangles read from the
+        file agree with PyBullet's distances (median within a tenth of a cell)."""
+        tris = self._mesh_triangles(c)
+        if tris is None or len(points) == 0:
+            return
+        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        fn = np.cross(e1, e2)
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
+        ours = np.empty(len(points))
+        front = np.zeros(len(points), np.int64)
+        mesh_sides(np.ascontiguousarray(points), tris, fn, 1e-6 + 1e-3 * cell, ours, front)
+        close = d < 0.5 * self.support
+        if not close.any() or np.median(np.abs(ours[close] - d[close])) > 0.1 * cell:
+            return
+        behind = (front == 0) & (ours > 1e-9)
+        d[behind] = -ours[behind]
+        nrm[behind] = -nrm[behind]
+
+    def _mesh_triangles(self, c: Collider):
+        """The triangles (T, 3, 3) of a static collider made only of OBJ meshes, in its body
+        frame (mesh scale and shape pose applied); None for anything else."""
+        if c.dynamic or c.kinematic or not c.shapes or any(
+                s.kind != "mesh" or not s.mesh or not s.mesh.lower().endswith(".obj")
+                or not os.path.isfile(s.mesh) or s.link != -1 for s in c.shapes):
+            return None
+        out = []
+        for s in c.shapes:
+            verts, faces = [], []
+            with open(s.mesh) as f:
+                for line in f:
+                    parts = line.split()
+                    if not parts:
+                        continue
+                    if parts[0] == "v":
+                        verts.append([float(v) for v in parts[1:4]])
+                    elif parts[0] == "f":
+                        idx = [int(q.split("/")[0]) for q in parts[1:]]
+                        idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
+                        faces += [(idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1)]
+            if not faces:
+                return None
+            v = np.asarray(verts, float) * np.asarray(s.dims[:3], float)
+            rot = np.asarray(pb.getMatrixFromQuaternion(s.orientation)).reshape(3, 3)
+            v = v @ rot.T + np.asarray(s.position, float)
+            out.append(v[np.asarray(faces)])
+        return np.ascontiguousarray(np.concatenate(out))
 
     def _sph_distance(self, c: Collider, dist: np.ndarray) -> np.ndarray:
         """Equivalent-plane distances for the SPH wall terms (``walls.sph_distance``); a mesh

@@ -17,11 +17,16 @@ density change it causes is ``-dt^2 k_i D_i`` with, for ``S = sum_j V grad W_ij`
   ``rho~*_i = rho~_i + dt [sum_j V (v_i - v_j).grad W_ij + (v_i - v_wall).grad Phi_i]``,
   iterated until the mean predicted compression is below ``density_tolerance``;
 - divergence solve: ``k_i = max(div_i, 0) alpha_i / dt`` with ``div_i`` the bracket above,
-  iterated until ``dt * mean(div)`` is below ``divergence_tolerance * dt``.
+  iterated until ``dt * mean(div)`` is below ``divergence_tolerance`` (the compression the
+  remaining divergence would cause over the step; SPlisHSPlasH's criterion). An absolute
+  0.01 /s before took 32 iterations per step in the peer dam break against 2 for density.
 
 One step: density and alpha at x_t, divergence solve on v_t, non-pressure accelerations
 (viscosity, gravity, surface tension, the WCSPH force pass with p = 0), ``v* = v + dt a``,
 density solve on v*, ``x += dt v*`` (symplectic Euler, so ``fluid.integrator`` is ignored).
+
+Warm start (``fluid.warm_start``, Bender & Koschier 2017 sec. 4.2): the density solve first
+applies the previous step's stiffness, so in slowly changing flow it starts near the answer.
 """
 from __future__ import annotations
 
@@ -33,6 +38,12 @@ from numba import njit, prange
 from .density import summation_density
 from .forces import VISC_MODEL, wcsph_forces
 from .kernels import KERNEL_NAMES, accurate_dwdr, table_lookup
+
+
+# The warm start applies this share of the last step's stiffness: measured on the peer dam
+# break at 0.04 m, 1.0 overshoots (jets at 14 m/s against 8, 1.5x the steps), 0.8 halves the
+# density iterations (6.0 -> 2.2) at the same step count, 0.5 saves less (4.4).
+WARM_START = 0.8
 
 # PAIR_LOOPS: the pair loops below carry no branch (the self pair's r = 0 gives zero through
 # ``r + tiny`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
@@ -168,6 +179,10 @@ class DFSPHSolver:
     sound = 0.0  # no acoustic CFL bound: the step is limited by v_max and the force bound
 
     def __init__(self, params):
+        # ``fluid.cfl`` is the Courant number in particle diameters, SPlisHSPlasH's convention:
+        # dt <= cfl 2r / v_max (integrate.stable_dt's displacement bound, in radii)
+        self.max_displacement = 2.0 * (params.cfl or 0.4)
+
         self.params = params
         self.iterations_density = 0
         self.iterations_divergence = 0
@@ -184,12 +199,18 @@ class DFSPHSolver:
             self.zero_p = np.zeros(n)
             self.k_div = np.zeros(n)
             self.p_wall = np.zeros(n)  # pressure of both solves: the walls' reaction
+            self.k_warm = np.zeros(n)
         return self
 
-    def _solve(self, f, dt, density_mode: bool, tol: float) -> int:
+    def _solve(self, f, dt, density_mode: bool, tol: float, warm=None) -> int:
+        """Iterate one solve; ``warm`` (stiffness per particle) is applied first and counted."""
         P, s = self.params, f.state
         vol = s.mass / P.rest_density
         kind = KERNEL_NAMES[P.kernel]
+        if warm is not None:
+            dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, warm, f.walls.ds,
+                        f.walls.g, f.dphi, dt)
+            self.k_acc += warm
         it = 0
         while True:
             err = dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.rho_n,
@@ -211,6 +232,12 @@ class DFSPHSolver:
         self.k_acc[:] = 0.0
         kind = KERNEL_NAMES[P.kernel]
         vol = s.mass / P.rest_density
+        warm = None
+        if P.warm_start and s.steps > 0:
+            # last step's density-solve stiffness, from the state's p and rho (reordered and
+            # checkpointed with the particles): k = p rho0 / rho^2, the inverse of the output
+            np.divide(s.p * (WARM_START * P.rest_density), np.maximum(s.rho * s.rho, 1e-12), out=self.k_warm)
+            warm = self.k_warm
         with t("density"):
             summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
                               P.rest_density, f.walls.ds, f.phi, s.rho)
@@ -218,7 +245,7 @@ class DFSPHSolver:
             dfsph_alpha(s.x, f.grid.nbr, f.grid.cnt, vol, P.h, kind, f.walls.ds, f.walls.g,
                         f.dphi, self.alpha)
         with t("pressure"):
-            self.iterations_divergence = self._solve(f, dt, False, P.divergence_tolerance)
+            self.iterations_divergence = self._solve(f, dt, False, P.divergence_tolerance / dt)
         with t("forces"):
             wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
                          kind, VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
@@ -231,7 +258,7 @@ class DFSPHSolver:
         self.k_div[:] = self.k_acc  # the walls' reaction counts both solves
         self.k_acc[:] = 0.0  # the output pressure is the density solve's (see below)
         with t("pressure"):
-            self.iterations_density = self._solve(f, dt, True, P.density_tolerance)
+            self.iterations_density = self._solve(f, dt, True, P.density_tolerance, warm)
         with t("integration"):
             kick_drift(s.x, s.v, s.a, dt, False, True)
         # the pressure the solves applied, for output and the walls' reaction:

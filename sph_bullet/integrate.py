@@ -17,8 +17,11 @@ Time-step bounds (Monaghan 1992; Becker & Teschner 2007), ``h`` the support radi
     dt <= cfl h / (c + v_max)        acoustic CFL (c: speed of sound of the EOS)
     dt <= 0.25 sqrt(h / a_max)       force bound
     dt <= 0.125 h^2 / nu             viscous bound (nu = mu / rho0)
-    dt <= 0.5 r / v_max              displacement bound: no particle moves more than half its
-                                     radius, so none can cross a wall in one step (issue 3)
+    dt <= f r / v_max                displacement bound: no particle moves more than a fraction
+                                     f of its radius, so none can cross a wall in one step
+                                     (issue 3): contacts keep centres r from walls. f = 0.5 for
+                                     the explicit solvers; 1.0 for dfsph, SPlisHSPlasH's CFL
+                                     step (0.5 particle diameters per step)
 """
 from __future__ import annotations
 
@@ -62,7 +65,7 @@ def max_norms(v, a):
 
 
 def stable_dt(h: float, radius: float, sound: float, nu: float, v_max: float, a_max: float,
-              cfl: float) -> float:
+              cfl: float, displacement: float = 0.5) -> float:
     """The largest step every bound above allows (``cfl`` 0 means 0.4 for the acoustic bound)."""
     c = cfl or 0.4
     dt = c * h / (sound + v_max) if sound + v_max > 0 else math.inf
@@ -71,5 +74,5 @@ def stable_dt(h: float, radius: float, sound: float, nu: float, v_max: float, a_
     if nu > 0:
         dt = min(dt, 0.125 * h * h / nu)
     if v_max > 0:
-        dt = min(dt, 0.5 * radius / v_max)
+        dt = min(dt, displacement * radius / v_max)
     return dt

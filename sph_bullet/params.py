@@ -80,8 +80,11 @@ class FluidParams:
     max_neighbors      neighbour-list capacity per particle (0: twice the rest count, plus 8);
                        overflow is an error that says so, never silent
     density_tolerance  DFSPH mean density error tolerance (relative)
-    divergence_tolerance DFSPH divergence tolerance (relative, per second)
+    divergence_tolerance DFSPH divergence tolerance: the mean density change rate times dt, i.e.
+                       the relative compression the remaining divergence would cause over one
+                       step (SPlisHSPlasH's maxErrorV; 0.001 = 0.1%)
     max_iterations     DFSPH iteration cap per solve
+    warm_start         DFSPH: the density solve starts from the last step's pressure
     wall_pressure      "hydrostatic": the walls mirror the particle's pressure plus the
                        hydrostatic difference across the wall (Adami et al. 2012; floating bodies
                        obey Archimedes); "mirror": the particle's own pressure (p_b = p_i).
@@ -109,8 +112,9 @@ class FluidParams:
     max_neighbors: int = 0
     neighbor_search: str = "cells"
     density_tolerance: float = 0.001
-    divergence_tolerance: float = 0.01
+    divergence_tolerance: float = 0.001
     max_iterations: int = 100
+    warm_start: bool = False
     clamp_negative_pressure: bool = True
     wall_pressure: str = "hydrostatic"
     height: float = 1.0
@@ -139,6 +143,9 @@ class FluidParams:
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
                     and v >= 0):
                 bad(key, f"must be a non-negative number, got {v!r}")
+        for key in ("warm_start", "clamp_negative_pressure"):
+            if not isinstance(getattr(self, key), bool):
+                bad(key, f"must be true or false, got {getattr(self, key)!r}")
         if not 0.0 <= self.xsph <= 1.0:
             bad("xsph", f"epsilon must lie in [0, 1], got {self.xsph!r}")
         if self.kernel not in KERNELS:
@@ -169,6 +176,8 @@ class FluidParams:
                 f"got {self.max_neighbors!r}")
         if not 0.0 < self.density_tolerance < 0.1:
             bad("density_tolerance", f"must lie in (0, 0.1), got {self.density_tolerance}")
+        if not 0.0 < self.divergence_tolerance < 0.1:
+            bad("divergence_tolerance", f"must lie in (0, 0.1), got {self.divergence_tolerance}")
         h = self.smoothing_length or (3.0 if self.kernel == "wendland" else 2.0) * self.spacing
         if h < self.spacing:
             bad("smoothing_length", f"{h} is smaller than the spacing {self.spacing}")

@@ -34,6 +34,8 @@ from .walls import WallData
 class SeedSolver:
     """The report's method: poly6 density, linear EOS, Kelager forces, XSPH."""
 
+    max_displacement = 0.5  # radii per step (integrate.stable_dt)
+
     def __init__(self, params: FluidParams):
         self.sound = params.sound
 
@@ -53,6 +55,8 @@ class SeedSolver:
 
 class WCSPHSolver:
     """Weakly compressible SPH with the Tait equation of state."""
+
+    max_displacement = 0.5
 
     def __init__(self, params: FluidParams):
         self.sound = params.c0
@@ -77,6 +81,13 @@ class WCSPHSolver:
 def _dfsph():
     from .dfsph import DFSPHSolver
     return DFSPHSolver
+
+
+def _no_sliver(step: float, remaining: float) -> float:
+    """``step``, or what is left when that is less; between one and two steps left, half of it."""
+    if remaining <= step:
+        return remaining
+    return 0.5 * remaining if remaining < 2.0 * step else step
 
 
 SOLVERS = {"seed": lambda: SeedSolver, "wcsph": lambda: WCSPHSolver, "dfsph": _dfsph}
@@ -191,16 +202,20 @@ class FluidSolver:
         P, s = self.params, self.state
         v_max, a_max = max_norms(s.v, s.a)
         dt = stable_dt(P.h, P.radius, self.pressure.sound, P.viscosity / P.rest_density,
-                       v_max, a_max if s.steps else float(np.linalg.norm(self.g)), P.cfl)
+                       v_max, a_max if s.steps else float(np.linalg.norm(self.g)), P.cfl,
+                       self.pressure.max_displacement)
         return min(dt, P.dt_max) if P.dt_max > 0 else dt
 
     def plan(self, remaining: float = math.inf) -> tuple[float, int]:
         """(dt, substeps) for the next step: the fixed dt split to the stable bound, or the
-        adaptive CFL step; never past ``remaining``."""
+        adaptive CFL step; never past ``remaining``, and never a sliver: with less than two
+        steps left, the rest is split in two, so the last step is at least half a full one
+        (a 1e-9 s final step made DFSPH's density solve, whose stiffness goes as 1/dt^2, put
+        a particle at 3e11 m/s)."""
         P = self.params
         bound = self.max_dt()
         if P.dt > 0:
-            target = min(P.dt, remaining)
+            target = _no_sliver(P.dt, remaining)
             n = max(1, math.ceil(target / bound * (1 - 1e-12)))
             if n > 1 and not self.substep_warned:
                 self.substep_warned = True
@@ -208,7 +223,7 @@ class FluidSolver:
                     f"fluid.dt = {P.dt:g} s is above the stability bound {bound:.3g} s; "
                     f"sub-stepping ({n} substeps per step now)", RuntimeWarning, stacklevel=3)
             return target / n, n
-        return min(bound, remaining), 1
+        return _no_sliver(bound, remaining), 1
 
     def advance(self, duration: float):
         """Advance by ``duration`` seconds in stable steps (no walls updated: a free fluid)."""

@@ -326,3 +326,71 @@ def sph_distance(dist: np.ndarray, cell: float, h: float, kernel_w, phi: np.ndar
     ds = np.interp(target, phi[::-1], dd[::-1])
     band = (dist > 0.0) & (dist < h)
     return np.ascontiguousarray(np.where(band, ds, dist))
+
+
+# -- oriented triangle meshes ----------------------------------------------------------------
+
+@njit(cache=True, inline="always")
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def _closest_on_triangle(p, a, b, c):
+    """The point of triangle (a, b, c) nearest to ``p`` (Ericson 2005, Real-Time Collision
+    Detection, sec. 5.1.5: Voronoi regions of the vertices, edges and face)."""
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = _dot(ab, ap)
+    d2 = _dot(ac, ap)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a.copy()
+    bp = p - b
+    d3 = _dot(ab, bp)
+    d4 = _dot(ac, bp)
+    if d3 >= 0.0 and d4 <= d3:
+        return b.copy()
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        return a + ab * (d1 / (d1 - d3))
+    cp = p - c
+    d5 = _dot(ab, cp)
+    d6 = _dot(ac, cp)
+    if d6 >= 0.0 and d5 <= d6:
+        return c.copy()
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        return a + ac * (d2 / (d2 - d6))
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+@njit(parallel=True, cache=True)
+def mesh_sides(points, tris, normals, tol, dist, front):
+    """For each point: ``dist``, the distance to the nearest triangle of ``tris`` (T, 3, 3), and
+    ``front`` = 1 when it lies on the side its normal (``normals`` (T, 3), from the winding)
+    points to, else 0. Where several triangles are within ``tol`` of the nearest (an edge or
+    a vertex), the point is in front when it is in front of any of them, so the concave edges
+    of a basin (in front of both faces) and its convex noses (in front of either) read as the
+    open side and only a point behind every nearby face reads as behind the surface."""
+    n_t = tris.shape[0]
+    for k in prange(points.shape[0]):
+        p = points[k]
+        dt = np.empty(n_t)
+        sd = np.empty(n_t)
+        best = 1e30
+        for t in range(n_t):
+            e = p - _closest_on_triangle(p, tris[t, 0], tris[t, 1], tris[t, 2])
+            dt[t] = math.sqrt(_dot(e, e))
+            sd[t] = _dot(e, normals[t])
+            best = min(best, dt[t])
+        f = 0
+        for t in range(n_t):
+            if dt[t] <= best + tol and sd[t] >= -1e-3 * tol:
+                f = 1
+        dist[k] = best
+        front[k] = f

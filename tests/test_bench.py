@@ -40,7 +40,8 @@ def test_collisions_cached_mode_queries_pybullet_less():
     rows = bench.collisions(os.path.join(ROOT, "scenes", "obstacles.toml"), steps=2)
     by = {r["mode"]: r for r in rows}
     assert set(by) == {"cached", "direct"}
-    assert by["direct"]["queries"] > 10 * max(by["cached"]["queries"], 1)
+    assert by["cached"]["queries_per_step"] == 0  # the grid answers, PyBullet is not asked
+    assert by["direct"]["queries_per_step"] > 100
     for r in rows:
         assert 0.0 < r["collision_share"] < 1.0
         assert r["particles"] == by["cached"]["particles"]

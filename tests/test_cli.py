@@ -103,6 +103,11 @@ BAD = {
     "too many particles": (("spacing = 0.05", "spacing = 0.0005"), "exceed the limit"),
     "unknown preset": (('preset = "wcsph"', 'preset = "wcsp"'), "did you mean 'wcsph'"),
     "not toml": (("[domain]", "[domain"), "not valid TOML"),
+    "flag not a boolean": (("spacing = 0.05", "spacing = 0.05\nwarm_start = 3"),
+                           "fluid.warm_start: must be true or false"),
+    "divergence tolerance out of range": (("spacing = 0.05",
+                                           "spacing = 0.05\ndivergence_tolerance = 0.5"),
+                                          "fluid.divergence_tolerance"),
 }
 
 

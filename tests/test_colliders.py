@@ -155,3 +155,47 @@ def test_kinematic_collider_moved_by_the_user_pushes_the_water():
     assert front.sum() >= 3 and s.v[front, 0].mean() > 0.5 * speed
     assert sim.escaped == 0
     sim.close()
+
+
+def test_mesh_sides_reads_the_winding():
+    from sph_bullet.walls import mesh_sides
+    tris = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], float)
+    nrm = np.array([[0.0, 0.0, 1.0]])
+    pts = np.array([[0.2, 0.2, 0.5], [0.2, 0.2, -0.5], [2.0, 0.0, 0.1], [-1.0, -1.0, -1.0]])
+    d, front = np.zeros(4), np.zeros(4, np.int64)
+    mesh_sides(pts, tris, nrm, 1e-6, d, front)
+    assert np.allclose(d, [0.5, 0.5, np.hypot(1.0, 0.1), np.sqrt(3.0)])
+    assert front.tolist() == [1, 0, 1, 0]
+
+
+def test_pool_mesh_is_solid_behind_its_faces(client):
+    """The pool's faces point into the basin: a point just behind the riser at x = 1.4 (under
+    the shallow end) reads a negative distance and a normal back towards the deep end, so a
+    particle that got there is pushed out instead of held on the wrong side."""
+    cs = ColliderSet(client, 0.01, 0.04)
+    cs.load(f"{URDF}/pool.urdf")
+    x = np.array([[1.39, 0.5, 0.3],    # in the basin, 1 cm in front of the riser
+                  [1.41, 0.5, 0.3],    # 1 cm behind it, under the shallow end's floor
+                  [0.5, 0.5, -0.01],   # under the deep end's floor
+                  [0.5, 0.5, 0.01]])   # on the deep end's floor
+    w = WallData(1, len(x))
+    cs.query(x, w)
+    assert w.d[0].tolist() == pytest.approx([0.01, -0.01, -0.01, 0.01], abs=2e-3)
+    assert w.n[0][0] == pytest.approx([-1, 0, 0], abs=0.05)
+    assert w.n[0][1] == pytest.approx([-1, 0, 0], abs=0.05)
+    assert w.n[0][2] == pytest.approx([0, 0, 1], abs=0.05)
+
+
+def test_pool_keeps_its_water_in_the_basin():
+    """The pool scene (dfsph) for 1.5 s: no particle under the floor profile inside the basin's
+    footprint (measured: 204 before the mesh was signed, 0 after; water that splashes over the
+    0.4 m end wall falls outside and is only counted as escaped)."""
+    sim = Simulation.from_scene("scenes/pool.toml")
+    while sim.state.t < 1.5:
+        sim.step(1.5 - sim.state.t)
+    x = sim.state.x
+    floor = np.select([x[:, 0] < 1.0, x[:, 0] < 1.2, x[:, 0] < 1.4], [0.0, 0.1, 0.2], 0.4)
+    inside = (x[:, 0] > 0) & (x[:, 0] < 2) & (x[:, 1] > 0) & (x[:, 1] < 1)
+    under = inside & (x[:, 2] < floor - 0.5 * sim.params.radius)
+    sim.close()
+    assert int(under.sum()) == 0

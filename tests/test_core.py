@@ -145,6 +145,30 @@ def test_fixed_step_above_bound_substeps_and_warns_once():
         f.plan()  # second time: silent
 
 
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
+def test_plan_never_leaves_a_sliver(preset):
+    f = _solver(preset)
+    f.state.v[:] = (0.0, 0.0, -2.0)
+    bound = f.max_dt()
+    assert f.plan()[0] == pytest.approx(bound)
+    assert f.plan(3.0 * bound)[0] == pytest.approx(bound)
+    assert f.plan(1.5 * bound)[0] == pytest.approx(0.75 * bound)  # split, not bound + 0.5
+    assert f.plan(0.3 * bound)[0] == pytest.approx(0.3 * bound)
+
+
+@pytest.mark.parametrize("cfl", [0.25, 0.4, 0.5])
+def test_dfsph_step_is_its_cfl_number_in_particle_diameters(cfl):
+    f = _solver("dfsph", cfl=cfl)
+    f.state.v[:] = (5.0, 0.0, 0.0)  # fast enough that the displacement bound governs
+    f.state.a[:] = (0.0, 0.0, -9.81)
+    f.state.steps = 1
+    assert f.max_dt() == pytest.approx(cfl * 2.0 * f.params.radius / 5.0)
+    w = _solver("wcsph")
+    w.state.v[:] = (5.0, 0.0, 0.0)
+    w.state.steps = 1
+    assert w.max_dt() <= 0.5 * w.params.radius / 5.0 + 1e-15  # explicit: half a radius
+
+
 def test_surface_tension_and_xsph_switch_off():
     # sigma = 0 and eps = 0 give exactly the forces without those terms (seed preset)
     f = _random_cloud("seed", seed=3)

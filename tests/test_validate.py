@@ -17,9 +17,10 @@ def test_reference_data_is_the_experiment():
 
 
 DFSPH_OPEN = pytest.mark.xfail(strict=True, reason=(
-    "measured 2026-12-13 at 12.5 mm: dfsph bottom pressure 9.6% low (dp/ddepth 8943 against "
-    "9810; counting only the stiffness the solves applied removed a +7% bias and exposed this), "
-    "mean density error 0.33%. Open in issue 5."))
+    "measured 2026-12-13 at 12.5 mm: dfsph bottom pressure +2.0% (the divergence tolerance now "
+    "relative per step, as SPlisHSPlasH's; it was 9.6% low with an absolute 0.01 /s) but mean "
+    "density error 0.38% against 0.2%: the water at rest is not still (68 mm/s rms, issue 8). "
+    "Open in issue 5."))
 WCSPH_WALL_LOAD = pytest.mark.xfail(strict=True, reason=(
     "measured 2026-12-13 at 12.5 mm: wcsph bottom pressure 2.2% low (dp/ddepth 9622): the "
     "hydrostatic continuation of the wall pressure (needed for Archimedes, tests/test_bodies.py) "
@@ -50,3 +51,22 @@ def test_dam_break_front(preset):
 def test_seed_dam_break_stays_stable():
     r = dam_break("seed")
     assert r["value"] < 5.0 and r["particles"] > 0
+
+
+def test_dfsph_warm_start_saves_density_iterations():
+    """The warm start (Bender & Koschier 2017) begins the density solve from the last step's
+    pressure: in water settling in a tank it needs fewer iterations than a cold start."""
+    import numpy as np
+
+    from sph_bullet.validate import _tank_sim
+    its = {}
+    for warm in (False, True):
+        sim = _tank_sim("dfsph", 0.0125, (0.25, 0.25), 0.1, 0.25, warm_start=warm)
+        counts = []
+        while sim.state.t < 0.3:
+            sim.step(0.3 - sim.state.t)
+            counts.append(sim.fluid.pressure.iterations_density)
+        its[warm] = float(np.mean(counts[len(counts) // 2:]))
+        assert sim.escaped == 0 and np.isfinite(sim.state.v).all()
+        sim.close()
+    assert its[True] < 0.8 * its[False], its
