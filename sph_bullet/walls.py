@@ -341,24 +341,18 @@ def _closest_on_triangle(p, a, b, c):
     Detection, sec. 5.1.5: Voronoi regions of the vertices, edges and face)."""
     ab = b - a
     ac = c - a
-    ap = p - a
-    d1 = _dot(ab, ap)
-    d2 = _dot(ac, ap)
+    d1, d2 = _dot(ab, p - a), _dot(ac, p - a)  # p against the edges, seen from each vertex
+    d3, d4 = _dot(ab, p - b), _dot(ac, p - b)
+    d5, d6 = _dot(ab, p - c), _dot(ac, p - c)
     if d1 <= 0.0 and d2 <= 0.0:
         return a.copy()
-    bp = p - b
-    d3 = _dot(ab, bp)
-    d4 = _dot(ac, bp)
     if d3 >= 0.0 and d4 <= d3:
         return b.copy()
+    if d6 >= 0.0 and d5 <= d6:
+        return c.copy()
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         return a + ab * (d1 / (d1 - d3))
-    cp = p - c
-    d5 = _dot(ab, cp)
-    d6 = _dot(ac, cp)
-    if d6 >= 0.0 and d5 <= d6:
-        return c.copy()
     vb = d5 * d2 - d1 * d6
     if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
         return a + ac * (d2 / (d2 - d6))

@@ -199,3 +199,20 @@ def test_pool_keeps_its_water_in_the_basin():
     under = inside & (x[:, 2] < floor - 0.5 * sim.params.radius)
     sim.close()
     assert int(under.sum()) == 0
+
+
+def test_closest_point_on_triangle_beats_any_sampled_point():
+    from sph_bullet.walls import _closest_on_triangle
+    rng = np.random.default_rng(0)
+    u, v = np.meshgrid(np.linspace(0, 1, 101), np.linspace(0, 1, 101))
+    keep = (u + v) <= 1.0
+    u, v = u[keep], v[keep]
+    for _ in range(200):
+        a, b, c = rng.normal(size=(3, 3))
+        p = 2.0 * rng.normal(size=3)
+        q = _closest_on_triangle(p, a, b, c)
+        # q lies on the triangle (barycentric coordinates in [0, 1]) and no sample is closer
+        lam = np.linalg.lstsq(np.stack([b - a, c - a], 1), q - a, rcond=None)[0]
+        assert lam.min() >= -1e-9 and lam.sum() <= 1.0 + 1e-9
+        samples = a + np.outer(u, b - a) + np.outer(v, c - a)
+        assert np.linalg.norm(q - p) <= np.linalg.norm(samples - p, axis=1).min() + 1e-12

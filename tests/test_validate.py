@@ -21,16 +21,14 @@ DFSPH_OPEN = pytest.mark.xfail(strict=True, reason=(
     "relative per step, as SPlisHSPlasH's; it was 9.6% low with an absolute 0.01 /s) but mean "
     "density error 0.38% against 0.2%: the water at rest is not still (68 mm/s rms, issue 8). "
     "Open in issue 5."))
-WCSPH_WALL_LOAD = pytest.mark.xfail(strict=True, reason=(
-    "measured 2026-12-13 at 12.5 mm: wcsph bottom pressure 2.2% low (dp/ddepth 9622): the "
-    "hydrostatic continuation of the wall pressure (needed for Archimedes, tests/test_bodies.py) "
-    "lets the side walls carry about 2% of the weight through its tangential part; with the "
-    "normal part only it was 1.4-1.6% but a held body's buoyancy +9.6%. Open in issue 5."))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset,tol_p,tol_rho", [
-    pytest.param("wcsph", 0.02, 0.01, marks=WCSPH_WALL_LOAD),
+    # wcsph measured 2026-12-13 at 12.5 mm: 1.9% low (dp/ddepth 9663), density error 0.24%;
+    # close to the tolerance: the hydrostatic continuation of the wall pressure (needed for
+    # Archimedes, tests/test_bodies.py) lets the side walls carry part of the weight
+    ("wcsph", 0.02, 0.01),
     pytest.param("dfsph", 0.02, 0.002, marks=DFSPH_OPEN)])
 def test_hydrostatic(preset, tol_p, tol_rho):
     r = hydrostatic(preset)
@@ -41,8 +39,10 @@ def test_hydrostatic(preset, tol_p, tol_rho):
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
 def test_dam_break_front(preset):
-    """Front RMS in Z over T <= 3 at 12 mm (measured 0.061 wcsph in 4.6 s, 0.103 dfsph in
-    9.6 s with 166 steps; 0.16 and 0.21 before the walls' hydrostatic pressure and viscosity)."""
+    """Front RMS in Z over T <= 3 at 12 mm (measured 2026-12-13: wcsph 0.063 in 1.3 s with
+    1,233 steps, dfsph 0.102 in 0.2 s with 108 steps; 0.16 and 0.21 before the walls'
+    hydrostatic pressure and viscosity). Finer is not closer: 0.18-0.38 at 6-8 mm, the front
+    runs ~13% ahead of the experiment's (free-slip floor, no gate; benchmarks/pareto.py)."""
     r = dam_break(preset)
     assert r["value"] <= 0.2
 
