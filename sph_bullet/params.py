@@ -72,7 +72,8 @@ class FluidParams:
     surface_threshold  colour-field gradient threshold l, 1/m
     xsph               XSPH epsilon (0 switches it off at no cost)
     dt                 fixed step, s (0 = adaptive); sub-stepped when above the stable bound
-    cfl                CFL number of the adaptive step, ``dt = cfl h / (c + v_max)``
+    cfl                CFL number of the adaptive step, ``dt = cfl h / (c + v_max)``; for dfsph
+                       (no sound speed) particle diameters per step, ``dt = cfl 2r / v_max``
     dt_max             largest adaptive step, s (0: no cap; dfsph 0.005)
     neighbor_search    "hash": the report's spatial hash table every step; "cells": the dense
                        cell ranges of the per-step reorder (same neighbours, faster; falls back
