@@ -52,3 +52,20 @@ def test_memory_per_particle_is_under_a_kibibyte():
     # measured 571 bytes per particle at 100k (wcsph); the target is 1 KiB
     assert 100.0 < m["bytes_per_particle"] < 1024.0
     assert np.isfinite(m["peak_rss"])
+
+
+def test_bench_quick_cli_prints_every_section_as_json(capsys):
+    import json
+
+    from sph_bullet.cli import main
+    assert main(["bench", "--quick", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"cases", "scaling", "compile", "collisions", "memory"} <= set(out)
+    assert {(c["preset"], c["threads"]) for c in out["cases"]} >= {("seed", 1), ("wcsph", 1),
+                                                                   ("dfsph", 1)}
+    assert all(c["particle_steps_per_s"] > 0 and c["pairs_per_particle"] > 10
+               for c in out["cases"])
+    assert [s["preset"] for s in out["scaling"]] == ["seed", "wcsph", "dfsph"]
+    assert all(s["exponent"] is not None for s in out["scaling"])
+    assert {r["scene"] for r in out["collisions"]} == {"pool", "obstacles"}
+    assert 100 < out["memory"]["bytes_per_particle"] < 1024
