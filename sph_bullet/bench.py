@@ -230,8 +230,8 @@ def run_bench(quick=False, echo=True):
 
 PARETO_CONFIGS = (
     # (preset, spacing m, cfl; 0 = the preset's) of the Martin & Moyce dam break
-    # (validate.dam_break, a = 0.12 m: spacings that divide it). dfsph's step is bound by the
-    # quarter-spacing displacement limit, not by its CFL number, so only its resolution varies.
+    # (validate.dam_break, a = 0.12 m: spacings that divide it). dfsph runs at its default
+    # cfl (0.4 particle diameters per step), so only its resolution varies.
     ("seed", 0.024, 0.0), ("seed", 0.012, 0.0), ("seed", 0.008, 0.0),
     ("wcsph", 0.024, 0.2), ("wcsph", 0.024, 0.4), ("wcsph", 0.012, 0.2),
     ("wcsph", 0.012, 0.4), ("wcsph", 0.008, 0.4), ("wcsph", 0.006, 0.4),
@@ -254,9 +254,11 @@ def dam_break_sweep(configs=PARETO_CONFIGS, echo=True) -> list[dict]:
     RMS error in Z over T <= 3, steps, particles; ``pareto`` marks the front of wall time
     against error, the presets and settings a user would pick from."""
     from .validate import dam_break
-    rows = []
+    rows, compiled = [], set()
     for preset, spacing, cfl in configs:
-        dam_break(preset, spacing=0.024, t_max=0.05, **({"cfl": cfl} if cfl else {}))  # compile
+        if preset not in compiled:  # a tiny run compiles the preset's kernels, not timed
+            dam_break(preset, spacing=0.024, t_max=0.05)
+            compiled.add(preset)
         r = dam_break(preset, spacing=spacing, **({"cfl": cfl} if cfl else {}))
         rows.append({"preset": preset, "spacing": spacing, "cfl": cfl,
                      "particles": r["particles"], "steps": r["steps"],
@@ -265,7 +267,7 @@ def dam_break_sweep(configs=PARETO_CONFIGS, echo=True) -> list[dict]:
                      "mean_density_error": r["mean_density_error"]})
         if echo:
             x = rows[-1]
-            print(f"dam break {preset:<6} spacing {spacing:.3f} cfl {cfl or 'fixed dt':<4} "
+            print(f"dam break {preset:<6} spacing {spacing:.3f} cfl {cfl or 'default':<7} "
                   f"{x['particles']:6d} particles {x['steps']:6d} steps "
                   f"{x['wall_time']:7.1f} s  front RMS {x['front_rms']:.3f}")
     for r, on in zip(rows, pareto_front([(r["wall_time"], r["front_rms"]) for r in rows])):

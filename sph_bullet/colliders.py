@@ -401,7 +401,8 @@ class ColliderSet:
 
     def _sph_distance(self, c: Collider, dist: np.ndarray) -> np.ndarray:
         """Equivalent-plane distances for the SPH wall terms (``walls.sph_distance``); a mesh
-        has no inside (two-sided triangles), so it keeps the nearest-face distance."""
+        has no volume map (no closed inside to integrate over), so it keeps the nearest-face
+        distance (signed behind an oriented mesh, ``_sign_behind_mesh``)."""
         if any(s.kind not in ("box", "sphere", "cylinder", "capsule") for s in c.shapes):
             return dist.copy()
         h = self.support

@@ -236,8 +236,11 @@ class DFSPHSolver:
         if P.warm_start and s.steps > 0:
             # last step's density-solve stiffness, from the state's p and rho (reordered and
             # checkpointed with the particles): k = p rho0 / rho^2, the inverse of the output
-            np.divide(s.p * (WARM_START * P.rest_density), np.maximum(s.rho * s.rho, 1e-12), out=self.k_warm)
-            warm = self.k_warm
+            warm = self.k_warm  # in place, no allocation in the step
+            np.multiply(s.rho, s.rho, out=warm)
+            np.maximum(warm, 1e-12, out=warm)
+            np.divide(s.p, warm, out=warm)
+            warm *= WARM_START * P.rest_density
         with t("density"):
             summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
                               P.rest_density, f.walls.ds, f.phi, s.rho)

@@ -20,8 +20,9 @@ Time-step bounds (Monaghan 1992; Becker & Teschner 2007), ``h`` the support radi
     dt <= f r / v_max                displacement bound: no particle moves more than a fraction
                                      f of its radius, so none can cross a wall in one step
                                      (issue 3): contacts keep centres r from walls. f = 0.5 for
-                                     the explicit solvers; 1.0 for dfsph, SPlisHSPlasH's CFL
-                                     step (0.5 particle diameters per step)
+                                     the explicit solvers; 2 cfl for dfsph (``cfl`` particle
+                                     diameters per step, SPlisHSPlasH's convention; 0.8 at the
+                                     default 0.4)
 """
 from __future__ import annotations
 
