@@ -38,11 +38,10 @@ import numpy as np
 import pybullet as pb
 
 from .params import ConfigError
-from .kernels import kernel_function, wall_tables
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
                     sph_distance)
 
-GRID_VERSION = 5  # bump when the cached grid contents change
+GRID_VERSION = 6  # bump when the cached grid contents change
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
 
@@ -112,6 +111,7 @@ class Collider:
     cell: float = 0.0
     dist: np.ndarray | None = None
     sdist: np.ndarray | None = None
+    smooth: bool = False  # sdist is the SPH distance itself (volume map), not d + a correction
     normal: np.ndarray | None = None
     band: float = 0.0
     # pose and velocity
@@ -165,6 +165,7 @@ class ColliderSet:
                  kernel: str = "cubic"):
         self.client = client
         self.radius = float(radius)
+        self.contact = float(radius)  # contact distance of volume-mapped colliders (settable)
         self.support = float(support)
         self.resolution = float(resolution or radius)
         self.kernel = kernel
@@ -286,6 +287,7 @@ class ColliderSet:
             cell = float(((lhi - llo).prod() / 8_000_000) ** (1 / 3))
             dims = np.maximum(np.ceil((lhi - llo) / cell).astype(int) + 1, 2)
         c.origin, c.cell, c.band = llo.astype(np.float64), float(cell), float(band)
+        c.smooth = self._volume_mapped(c)
         c.aabb_local = (llo, lhi)
         key = self._cache_key(c)
         path = os.path.join(CACHE_DIR, f"{key}.npz")
@@ -301,7 +303,7 @@ class ColliderSet:
                 pass  # corrupt cache entry: rebuild it
         dist, normal = self._sample_grid(c, llo, cell, dims, band)
         c.dist, c.normal = dist, normal
-        c.sdist = self._sph_distance(c, dist)
+        c.sdist = self._sph_distance(c, dist, normal)
         try:
             os.makedirs(CACHE_DIR, exist_ok=True)
             tmp = path + f".{os.getpid()}.tmp.npz"
@@ -399,15 +401,24 @@ class ColliderSet:
             out.append(v[np.asarray(faces)])
         return np.ascontiguousarray(np.concatenate(out))
 
-    def _sph_distance(self, c: Collider, dist: np.ndarray) -> np.ndarray:
+    def _sph_distance(self, c: Collider, dist: np.ndarray, normal: np.ndarray) -> np.ndarray:
         """Equivalent-plane distances for the SPH wall terms (``walls.sph_distance``); a mesh
         has no volume map (no closed inside to integrate over), so it keeps the nearest-face
         distance (signed behind an oriented mesh, ``_sign_behind_mesh``)."""
-        if any(s.kind not in ("box", "sphere", "cylinder", "capsule") for s in c.shapes):
+        if not self._volume_mapped(c):
             return dist.copy()
-        h = self.support
-        phi, _ = wall_tables(h, self.kernel, 2.0 * self.radius)
-        return sph_distance(dist, c.cell, h, kernel_function(self.kernel, h), phi)
+        return sph_distance(dist, normal, c.cell, self.support, 2.0 * self.radius, self.kernel)
+
+    def contact_distance(self, c: Collider) -> float:
+        """Contacts hold particle centres this far from collider ``c``: ``contact`` where the
+        walls' SPH terms see edges and corners (volume-mapped primitives), the particle radius
+        elsewhere (meshes and direct mode see the nearest face only; at 0.5 r the pool scene's
+        stepped mesh leaked 111 particles in 1.5 s against 11 at r)."""
+        return self.contact if c.smooth else self.radius
+
+    @staticmethod
+    def _volume_mapped(c: Collider) -> bool:
+        return all(s.kind in ("box", "sphere", "cylinder", "capsule") for s in c.shapes)
 
     # -- per step -------------------------------------------------------------------------
     def update_poses(self, t: float):
@@ -434,7 +445,8 @@ class ColliderSet:
                 c._aabb = (lo, hi)
             if c.mode == "cached":
                 lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
-                            c.dist, c.sdist, c.normal, min(c.band, self.support), walls.d[ci],
+                            c.dist, c.sdist, c.normal, min(c.band, self.support), c.smooth,
+                            self.contact_distance(c), walls.d[ci],
                             walls.ds[ci], walls.n[ci], walls.g[ci], walls.v[ci], self._cand)
                 total += int(self._cand[0])
             else:

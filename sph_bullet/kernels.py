@@ -220,6 +220,20 @@ def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
 
 
 @functools.lru_cache(maxsize=32)
+def wall_table_signed(h: float, density_kernel: str, spacing: float):
+    """``(d, Phi(d))`` on ``2 WALL_TABLE_N - 1`` points of d in [-h, h]: the ghost-lattice table
+    of ``wall_tables`` continued behind the wall (a particle at d < 0 sees the layers at
+    ``|d + (k + 1/2) s|`` on both of its sides), strictly decreasing from about 1 at -h to 0 at
+    ``h - s/2``. The volume maps (``walls.sph_distance``) invert it."""
+    w = kernel_function(density_kernel, h)
+    d = np.linspace(-h, h, 2 * WALL_TABLE_N - 1)
+    phi = np.zeros_like(d)
+    for k in range(int(math.ceil(2.0 * h / spacing)) + 1):
+        phi += spacing * _plane_integral(w, h, np.abs(d + spacing * (0.5 + k)))
+    return d, phi
+
+
+@functools.lru_cache(maxsize=32)
 def wall_moment_table(h: float, density_kernel: str, spacing: float) -> np.ndarray:
     """``M_nn(d)`` over ``d in [0, h]``: the normal-normal moment of the ghost lattice,
     ``sum_b V_b (u.n)^2 W'(r)/r`` with ``u = x_i - x_b`` (-1/2 of the full-space -I at d = 0).

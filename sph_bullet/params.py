@@ -46,10 +46,12 @@ _PRESET_DEFAULTS = {
     "wcsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
         alpha=0.1, surface_tension=0.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
+        contact_distance=0.5,
     ),
     "dfsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
         alpha=0.1, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
+        contact_distance=0.5,
     ),
 }
 
@@ -86,6 +88,15 @@ class FluidParams:
                        step (SPlisHSPlasH's maxErrorV; 0.001 = 0.1%)
     max_iterations     DFSPH iteration cap per solve
     warm_start         DFSPH: the density solve starts from the last step's pressure
+    contact_distance   contacts hold particle centres this many radii r from colliders whose
+                       walls are volume-mapped (primitives, cached mode), in [0.1, 1]; meshes
+                       and direct mode keep r (``ColliderSet.contact_distance``). 1 for seed (its
+                       walls are the contacts alone); 0.5 for wcsph and dfsph, whose walls repel
+                       through the density: under its own weight the first layer settles a
+                       little below r, and contacts at r held it there compressed (measured,
+                       hydrostatic tank at 12.5 mm: dfsph mean density error 0.24% and bottom
+                       pressure -2.5% with contacts at r; 0.10% and -0.5% at 0.5 r).
+                       SPlisHSPlasH has no contacts at all; here they stay as the safety net
     wall_pressure      "hydrostatic": the walls mirror the particle's pressure plus the
                        hydrostatic difference across the wall (Adami et al. 2012; floating bodies
                        obey Archimedes); "mirror": the particle's own pressure (p_b = p_i).
@@ -118,6 +129,7 @@ class FluidParams:
     warm_start: bool = False
     clamp_negative_pressure: bool = True
     wall_pressure: str = "hydrostatic"
+    contact_distance: float = 1.0
     height: float = 1.0
     gravity: float = 9.81
     # derived (not settable)
@@ -159,6 +171,11 @@ class FluidParams:
             bad("neighbor_search", f"must be 'hash' or 'cells', got {self.neighbor_search!r}")
         if self.wall_pressure not in ("hydrostatic", "mirror"):
             bad("wall_pressure", f"must be 'hydrostatic' or 'mirror', got {self.wall_pressure!r}")
+        if not (isinstance(self.contact_distance, (int, float))
+                and not isinstance(self.contact_distance, bool)
+                and 0.1 <= self.contact_distance <= 1.0):
+            bad("contact_distance", f"must lie in [0.1, 1] (particle radii), got "
+                f"{self.contact_distance!r}")
         if self.integrator not in INTEGRATORS:
             bad("integrator", f"unknown integrator {self.integrator!r}"
                 f"{suggest(str(self.integrator), INTEGRATORS)}; choose euler or leapfrog")

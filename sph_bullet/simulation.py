@@ -110,7 +110,9 @@ class Simulation:
         self._impulse = np.zeros_like(self.state.x)
         self.contacts = 0
         self.max_density_error = 0.0
-        self.contact_distance = params.radius  # contacts hold particle centres r from walls
+        # contacts hold particle centres this far from volume-mapped walls (fluid.contact_distance
+        # radii; ColliderSet.contact_distance)
+        self.colliders.contact = params.contact_distance * params.radius
         # runaway guard: far above anything the EOS or a fall in the domain can produce
         span = float(np.max(hi - lo)) if np.all(np.isfinite(hi - lo)) else 100.0
         self.max_speed = 10.0 * max(params.sound, math.sqrt(2 * 9.81 * span), 10.0)
@@ -266,13 +268,14 @@ class Simulation:
             with t("collisions"):
                 self.contacts = 0
                 for ci, c in enumerate(self.colliders.colliders):
+                    rc = self.colliders.contact_distance(c)
                     self.contacts += resolve_contacts(
                         s.x, s.v, self.walls.d, self.walls.ds, self.walls.n, self.walls.v, ci,
-                        self.contact_distance, c.restitution, c.friction, c.penetration_only, dt,
-                        s.mass, self._impulse)
+                        rc, c.restitution, c.friction, c.penetration_only, dt, s.mass,
+                        self._impulse)
                     if c.dynamic or self.measure_wall_forces:
-                        contact_wrench(s.x, self._impulse, self.walls.n, ci,
-                                       self.contact_distance, dt, c.pos, self._contact[ci])
+                        contact_wrench(s.x, self._impulse, self.walls.n, ci, rc, dt, c.pos,
+                                       self._contact[ci])
         self.fluid.step(dt)
         if self.bodies or self.measure_wall_forces:
             with t("coupling"):

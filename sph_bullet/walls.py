@@ -4,7 +4,8 @@ Every collider ``c`` answers, for every particle ``i``, the distance ``d[c, i]``
 centre to its surface (``FAR`` when beyond the kernel support), the outward unit normal
 ``n[c, i]`` and the surface velocity ``v[c, i]`` there. The same answer serves three uses:
 
-1. contacts: a particle with ``d < r`` is moved out along ``n`` and its velocity reflected;
+1. contacts: a particle closer than the contact distance (``d < r_c``, ``fluid.contact_distance``)
+   is moved out along ``n`` and its velocity reflected;
 2. density: the wall's volume inside the kernel support, ``rho0 Phi(d)``;
 3. pressure: the wall's pressure force ``-2 p/rho^2 rho0 Phi'(d) n`` and its reaction on bodies.
 
@@ -21,11 +22,18 @@ but the nearest-face distance counts only one (measured: 10% short of rest densi
 floor-wall edges, 19% in the corners, and the corners pumped energy into water at rest). So for
 colliders made of primitives (signed distances) the grid also stores an *equivalent-plane
 distance* ``ds``: the distance of the flat wall that hides the same kernel volume as the real
-solid, ``Phi(ds) = Phi(d) V(x) / Phi_c(d)``, with ``V(x)`` the kernel integral over the solid
-(Bender et al. 2019 volume maps, by quadrature on the distance grid) and ``Phi_c`` its flat-wall
-value by the same quadrature; ``ds = d`` on flat faces and the SPH terms read ``ds`` in place of ``d``
-(measured, rest lattice at 12.5 mm: faces +0.03%, edges -4.4%, corners -9.0%). Meshes (unsigned
-distances from PyBullet's two-sided triangles) keep ``ds = d``.
+solid, ``Phi(ds) = V(x)``, with ``V(x)`` the wall's ghost-lattice volume (a volume map, Bender
+et al. 2019, evaluated on the lattice the flat table uses): the fluid's rest lattice continued
+into the solid, anchored to every face within reach (``lattice_volume_map``); ``ds = d`` on
+flat faces and the SPH terms read ``ds`` in place of ``d``. ``ds`` is smooth where ``d`` has
+a kink (an edge's bisector), so it is interpolated directly, tricubic.
+
+Measured, rest lattice in a tank at 12.5 mm (first layer): faces +0.03%, floor edges +0.45%,
+corners +0.54% (the tricubic interpolation's error; the exact lattice sum is 0). The earlier map
+(the continuum kernel integral scaled by the flat table's ratio, interpolated as a correction to
+``d``) left -3.2% and -5.2%: water at rest in DFSPH then sank into the edges, sat on the
+contacts compressed and leaked through a 2 s floor (16 particles in 2 s, rms speed 0.85 m/s);
+now it stays at rest (rms 5 mm/s, mean density error 0.10%).
 
 The cached mode samples the closest-point answers once on a grid in the body frame and looks
 them up here by trilinear interpolation (``lookup_grid``); the grid is built in ``colliders``.
@@ -37,6 +45,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .density import DENSITY_KERNEL, density_w
+from .kernels import wall_table_signed
 from .neighbors import gather, gather_rows
 
 FAR = 1.0e30
@@ -85,18 +95,91 @@ def _locate(g, n):
     return i, g - i
 
 
+@njit(cache=True, fastmath=True)
+def _catmull_rom(t):
+    """Catmull-Rom weights of the nodes -1, 0, 1, 2 at fraction t, and their t-derivatives."""
+    t2 = t * t
+    t3 = t2 * t
+    w = (0.5 * (-t3 + 2.0 * t2 - t), 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+         0.5 * (-3.0 * t3 + 4.0 * t2 + t), 0.5 * (t3 - t2))
+    dw = (0.5 * (-3.0 * t2 + 4.0 * t - 1.0), 0.5 * (9.0 * t2 - 10.0 * t),
+          0.5 * (-9.0 * t2 + 8.0 * t + 1.0), 0.5 * (3.0 * t2 - 2.0 * t))
+    return w, dw
+
+
+@njit(cache=True, fastmath=True)
+def _tricubic(f, i0, i1, i2, f0, f1, f2):
+    """Catmull-Rom tricubic value of the node array f in cell (i0, i1, i2) at fractions
+    (f0, f1, f2), and its gradient in node units (indices clamped at the grid's border).
+    Exact for fields linear in x (a flat face's distance), third order for smooth ones."""
+    nx, ny, nz = f.shape
+    w0, d0 = _catmull_rom(f0)
+    w1, d1 = _catmull_rom(f1)
+    w2, d2 = _catmull_rom(f2)
+    v = 0.0
+    g0 = 0.0
+    g1 = 0.0
+    g2 = 0.0
+    for a in range(4):
+        ia = min(max(i0 + a - 1, 0), nx - 1)
+        for b in range(4):
+            ib = min(max(i1 + b - 1, 0), ny - 1)
+            wab = w0[a] * w1[b]
+            dab0 = d0[a] * w1[b]
+            dab1 = w0[a] * d1[b]
+            for e in range(4):
+                ie = min(max(i2 + e - 1, 0), nz - 1)
+                fk = f[ia, ib, ie]
+                v += wab * w2[e] * fk
+                g0 += dab0 * w2[e] * fk
+                g1 += dab1 * w2[e] * fk
+                g2 += wab * d2[e] * fk
+    return v, g0, g1, g2
+
+
+@njit(cache=True, fastmath=True)
+def _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a0, a1, a2, b0, b1, b2):
+    """The nearest tangent plane among the cell's 8 nodes whose normal is more than 45 degrees
+    from both (a) and (b) (pass b = 0 for one): (distance, normal), distance 1e30 if none."""
+    best = 1.0e30
+    c0 = 0.0
+    c1 = 0.0
+    c2 = 0.0
+    for c in range(8):
+        a = c & 1
+        b = (c >> 1) & 1
+        e = (c >> 2) & 1
+        n0 = normal[i0 + a, i1 + b, i2 + e, 0]
+        n1 = normal[i0 + a, i1 + b, i2 + e, 1]
+        n2 = normal[i0 + a, i1 + b, i2 + e, 2]
+        if n0 * a0 + n1 * a1 + n2 * a2 > 0.7 or n0 * b0 + n1 * b1 + n2 * b2 > 0.7:
+            continue
+        if n0 * n0 + n1 * n1 + n2 * n2 < 0.25:
+            continue
+        pk = dist[i0 + a, i1 + b, i2 + e] + cell * (n0 * (f0 - a) + n1 * (f1 - b) + n2 * (f2 - e))
+        if pk < best:
+            best = pk
+            c0 = n0
+            c1 = n1
+            c2 = n2
+    return best, c0, c1, c2
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist, normal, band,
-                out_d, out_ds, out_n, out_g, out_v, cand):
+                smooth, radius, out_d, out_ds, out_n, out_g, out_v, cand):
     """Cached-mode wall query of one collider for every particle.
 
     Broad phase: a particle outside the world AABB [lo, hi] (already widened by the margin)
     gets ``FAR``. Otherwise ``x`` goes into the body frame (``rot`` is body-to-world), the grid
     (origin, cell size, node arrays ``dist`` (nx, ny, nz) and ``normal`` (nx, ny, nz, 3)) is
-    looked up: the distance as the smallest tangent plane of the cell's 8 nodes, the normal and
-    the equivalent-plane correction ``sdist - dist`` trilinearly; the normal goes back to the
-    world frame. ``cand[0]`` counts the
-    particles that passed the broad phase.
+    looked up: the distance as the smallest tangent plane of the cell's 8 nodes (see below);
+    the SPH distance ``ds`` and its gradient ``g`` either from ``sdist`` directly by tricubic
+    interpolation (``smooth``: a volume-mapped collider, whose ``sdist`` is smooth) or as that
+    distance plus the trilinear correction ``sdist - dist`` (meshes). The contact normal ``n``
+    and distance ``d`` hold particles ``radius`` (the contact distance) out of every face they
+    penetrate. Vectors go back to the world frame. ``cand[0]`` counts the particles that passed
+    the broad phase.
     """
     nx = dist.shape[0]
     ny = dist.shape[1]
@@ -173,7 +256,7 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
                 x0n = n0
                 x1n = n1
                 x2n = n2
-            ck = sdist[i0 + a, i1 + b, i2 + e] - dk
+            ck = sdist[i0 + a, i1 + b, i2 + e] - (0.0 if smooth else dk)
             ds += w * ck
             q0 += (1.0 if a else -1.0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2) * ck
             q1 += (f0 if a else 1.0 - f0) * (1.0 if b else -1.0) * (f2 if e else 1.0 - f2) * ck
@@ -181,21 +264,64 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
             m0 += w * n0
             m1 += w * n1
             m2 += w * n2
-        if dt > dd + 1e-6 * cell and dx > dd:
+        convex = dt > dd + 1e-6 * cell and dx > dd
+        if convex:
             dd = min(dx, dt)
             p0 = x0n
             p1 = x1n
             p2 = x2n
-        ds += dd
+        pn0 = p0  # grad d: the chosen plane's normal
+        pn1 = p1
+        pn2 = p2
+        if smooth:  # ds itself is smooth: tricubic (exact on faces, where ds = d is linear)
+            ds, q0, q1, q2 = _tricubic(sdist, i0, i1, i2, f0, f1, f2)
+            p0 = 0.0
+            p1 = 0.0
+            p2 = 0.0
+        else:  # d from the planes, plus the trilinear correction sdist - dist
+            ds += dd
         if dd >= band:
             continue
-        nn = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
-        if nn <= 0.0:
-            continue
-        m0 /= nn
-        m1 /= nn
-        m2 /= nn
-        out_d[i] = dd
+        dc = dd
+        if convex:
+            # contact normal round a body's convex edge: the blend of the nodes' normals
+            nn = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+            if nn <= 0.0:
+                continue
+            m0 /= nn
+            m1 /= nn
+            m2 /= nn
+        else:
+            # the nearest plane's normal; in a concave edge or corner a particle may be inside
+            # other faces too: the push takes it out of each it penetrates (up to three, 45
+            # degrees apart). The blend of the nodes' normals pushed a particle in a tank's
+            # floor edge partly sideways: it stayed inside the floor and some leaked through
+            m0 = pn0
+            m1 = pn1
+            m2 = pn2
+            if dd < radius:
+                e0 = (radius - dd) * pn0
+                e1 = (radius - dd) * pn1
+                e2 = (radius - dd) * pn2
+                db, b0, b1, b2 = _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell,
+                                              pn0, pn1, pn2, 0.0, 0.0, 0.0)
+                if db < radius:
+                    e0 += (radius - db) * b0
+                    e1 += (radius - db) * b1
+                    e2 += (radius - db) * b2
+                    dc3, c0, c1, c2 = _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell,
+                                                   pn0, pn1, pn2, b0, b1, b2)
+                    if dc3 < radius:
+                        e0 += (radius - dc3) * c0
+                        e1 += (radius - dc3) * c1
+                        e2 += (radius - dc3) * c2
+                    push = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+                    if push > 0.0:
+                        m0 = e0 / push
+                        m1 = e1 / push
+                        m2 = e2 / push
+                        dc = radius - push
+        out_d[i] = dc
         out_ds[i] = ds
         w0 = rot[0, 0] * m0 + rot[0, 1] * m1 + rot[0, 2] * m2
         w1 = rot[1, 0] * m0 + rot[1, 1] * m1 + rot[1, 2] * m2
@@ -234,19 +360,6 @@ def broad_phase(x, lo, hi, mask):
 
 # --- volume maps: the equivalent-plane distance of edges and corners ----------------------
 
-def quadrature(h: float, kernel_w, n: int = 12):
-    """Offsets (Q, 3) and weights (Q,) of a cubic lattice quadrature of ``kernel_w(r)`` over the
-    ball of radius h, step 2h/n, normalised so the weights sum to 1 (a point deep inside a solid
-    sees volume 1)."""
-    step = 2.0 * h / n
-    a = (np.arange(n) + 0.5) * step - h
-    o = np.stack(np.meshgrid(a, a, a, indexing="ij"), axis=-1).reshape(-1, 3)
-    r = np.linalg.norm(o, axis=1)
-    keep = r < h
-    w = np.array([kernel_w(ri) for ri in r[keep]])
-    return np.ascontiguousarray(o[keep]), np.ascontiguousarray(w / w.sum())
-
-
 @njit(cache=True, fastmath=True, inline="always")
 def _trilinear(f, g0, g1, g2, outside):
     nx, ny, nz = f.shape
@@ -274,58 +387,179 @@ def _trilinear_grid(f, g, out_value=1.0e30):
     return out
 
 
-@njit(parallel=True, cache=True, fastmath=True)
-def volume_map(dist, cell, h, step, offsets, weights, out):
-    """V(x) = int_solid W(x - y) dy at every grid node, by the quadrature (offsets, weights);
-    the solid's indicator from the signed distance with a linear ramp one quadrature ``step`` wide.
-    Nodes at d >= h get 0, d <= -h get 1."""
+N_LATERAL = 16  # quadrature points per unanchored axis over [-h, h]
+ORTHOGONAL = 0.05  # |n1.n2| below this: a face the lattice is anchored to
+
+
+@njit(cache=True, fastmath=True)
+def _face(dist, normal, i, j, k, cell, h, n1, n2, reach):
+    """The nearest face plane around node (i, j, k) other than the node's own: among the
+    nodes outside the solid within ``reach`` cells, a tangent plane ``d_y + n_y.(x - x_y)``
+    whose normal is orthogonal (``ORTHOGONAL``) to ``n1`` and ``n2`` (pass 0 for none).
+    Returns (distance of the plane from the node, its normal, and whether any neighbour's
+    plane differs from the node's own, i.e. the node is not on a flat face)."""
     nx, ny, nz = dist.shape
+    d = dist[i, j, k]
+    best = 1.0e30
+    b0 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    differs = False
+    for a in range(max(i - reach, 0), min(i + reach + 1, nx)):
+        for b in range(max(j - reach, 0), min(j + reach + 1, ny)):
+            for c in range(max(k - reach, 0), min(k + reach + 1, nz)):
+                dy = dist[a, b, c]
+                if dy <= 0.0 or dy >= h + cell:
+                    continue
+                m0 = normal[a, b, c, 0]
+                m1 = normal[a, b, c, 1]
+                m2 = normal[a, b, c, 2]
+                if m0 * m0 + m1 * m1 + m2 * m2 < 0.25:
+                    continue
+                delta = dy + cell * (m0 * (i - a) + m1 * (j - b) + m2 * (k - c))
+                dot1 = m0 * n1[0] + m1 * n1[1] + m2 * n1[2]
+                if dot1 < 0.999999 or abs(delta - d) > 1e-6 * h:
+                    differs = True
+                dot2 = m0 * n2[0] + m1 * n2[1] + m2 * n2[2]
+                if abs(dot1) < ORTHOGONAL and abs(dot2) < ORTHOGONAL and abs(delta) < abs(best):
+                    best = delta
+                    b0 = m0
+                    b1 = m1
+                    b2 = m2
+    return best, b0, b1, b2, differs
+
+
+@njit(cache=True, fastmath=True)
+def _axis_samples(anchored, delta, s, h, n_lat, t, w):
+    """Sample offsets ``t`` and weights ``w`` along one axis: on the lattice anchored to a face
+    at distance ``delta`` (layers at (k + 1/2) s from it, both sides, weight s), or the
+    midpoint rule over [-h, h] with ``n_lat`` points. Returns the count."""
+    if anchored:
+        k0 = int(math.floor((delta - h) / s)) - 1
+        c = 0
+        for k in range(k0, k0 + int(2.0 * h / s) + 4):
+            tk = (k + 0.5) * s - delta
+            if abs(tk) < h and c < t.shape[0]:
+                t[c] = tk
+                w[c] = s
+                c += 1
+        return c
+    step = 2.0 * h / n_lat
+    for m in range(n_lat):
+        t[m] = -h + (m + 0.5) * step
+        w[m] = step
+    return n_lat
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def lattice_volume_map(dist, normal, cell, h, s, kind, out, flat):
+    """The walls' ghost-lattice volume ``V(x) = sum_b s^3 W(x - x_b)`` at every grid node within
+    h of the surface (inside too), for the distance grid ``dist`` (signed, m) and its normals.
+
+    The ghost lattice is the fluid's rest lattice continued into the solid: its layers lie at
+    (k + 1/2) s from each face the node sees, so it is anchored to the node's own nearest face
+    and to up to two faces orthogonal to it within h (the edges and corners of a tank), and
+    laterally averaged (a midpoint rule) along the axes no face fixes, as the flat-wall table
+    (``kernels.wall_tables``) is. ``flat[node]`` = 1 where every plane around the node is its
+    own (a flat face: there V is that table and no quadrature is needed)."""
+    nx, ny, nz = dist.shape
+    reach = int(math.ceil(h / cell)) + 1
+    n_lat = N_LATERAL
+    cap = max(n_lat, int(2.0 * h / s) + 4)
     for i in prange(nx):
+        ta = np.empty((3, cap))
+        wa = np.empty((3, cap))
+        zero = np.zeros(3)
+        n1 = np.empty(3)
+        n2 = np.zeros(3)
         for j in range(ny):
             for k in range(nz):
+                out[i, j, k] = 0.0
+                flat[i, j, k] = 1
                 d = dist[i, j, k]
-                if d >= h:
-                    out[i, j, k] = 0.0
+                if d <= -h or d >= h:
                     continue
-                if d <= -h:
-                    out[i, j, k] = 1.0
+                n1[0] = normal[i, j, k, 0]
+                n1[1] = normal[i, j, k, 1]
+                n1[2] = normal[i, j, k, 2]
+                nn = math.sqrt(n1[0] * n1[0] + n1[1] * n1[1] + n1[2] * n1[2])
+                if nn < 0.5:
                     continue
-                s = 0.0
-                for q in range(weights.shape[0]):
-                    dq = _trilinear(dist, i + offsets[q, 0] / cell, j + offsets[q, 1] / cell,
-                                    k + offsets[q, 2] / cell, 1.0e30)
-                    chi = 0.5 - dq / step
-                    if chi > 1.0:
-                        chi = 1.0
-                    if chi > 0.0:
-                        s += weights[q] * chi
-                out[i, j, k] = s
+                n1 /= nn
+                d2, c0, c1, c2, differs = _face(dist, normal, i, j, k, cell, h, n1, zero, reach)
+                if not differs:
+                    continue
+                flat[i, j, k] = 0
+                # the frame: e1 = n1, e2 = the second face's normal (made orthogonal), e3
+                has2 = d2 < h
+                if has2:
+                    n2[0] = c0
+                    n2[1] = c1
+                    n2[2] = c2
+                else:  # any direction orthogonal to n1
+                    if abs(n1[0]) < 0.9:
+                        n2[0] = 0.0
+                        n2[1] = n1[2]
+                        n2[2] = -n1[1]
+                    else:
+                        n2[0] = -n1[2]
+                        n2[1] = 0.0
+                        n2[2] = n1[0]
+                dot = n2[0] * n1[0] + n2[1] * n1[1] + n2[2] * n1[2]
+                n2 -= dot * n1
+                n2 /= math.sqrt(n2[0] * n2[0] + n2[1] * n2[1] + n2[2] * n2[2])
+                e3x = n1[1] * n2[2] - n1[2] * n2[1]
+                e3y = n1[2] * n2[0] - n1[0] * n2[2]
+                e3z = n1[0] * n2[1] - n1[1] * n2[0]
+                d3 = 1.0e30
+                if has2:
+                    d3, c0, c1, c2, _ = _face(dist, normal, i, j, k, cell, h, n1, n2, reach)
+                    if d3 < h and c0 * e3x + c1 * e3y + c2 * e3z < 0.0:
+                        e3x = -e3x
+                        e3y = -e3y
+                        e3z = -e3z
+                c1n = _axis_samples(True, d, s, h, n_lat, ta[0], wa[0])
+                c2n = _axis_samples(has2, d2, s, h, n_lat, ta[1], wa[1])
+                c3n = _axis_samples(d3 < h, d3, s, h, n_lat, ta[2], wa[2])
+                ramp = 2.0 * h / n_lat
+                total = 0.0
+                for u in range(c1n):
+                    tu = ta[0, u]
+                    for v in range(c2n):
+                        tv = ta[1, v]
+                        wuv = wa[0, u] * wa[1, v]
+                        for q in range(c3n):
+                            tq = ta[2, q]
+                            r2 = tu * tu + tv * tv + tq * tq
+                            if r2 >= h * h:
+                                continue
+                            y0 = i + (tu * n1[0] + tv * n2[0] + tq * e3x) / cell
+                            y1 = j + (tu * n1[1] + tv * n2[1] + tq * e3y) / cell
+                            y2 = k + (tu * n1[2] + tv * n2[2] + tq * e3z) / cell
+                            dq = _trilinear(dist, y0, y1, y2, 1.0e30)
+                            chi = min(max(0.5 - dq / ramp, 0.0), 1.0)
+                            if chi > 0.0:
+                                total += chi * wuv * wa[2, q] * density_w(kind, r2, h)
+                out[i, j, k] = total
 
 
-def sph_distance(dist: np.ndarray, cell: float, h: float, kernel_w, phi: np.ndarray) -> np.ndarray:
-    """The equivalent-plane distance ``ds`` on the grid nodes (see the module docstring).
-
-    dist      signed distance grid (negative inside), m
-    kernel_w  W(r) of the density kernel; phi: its ghost-lattice flat-wall table over [0, h]
-              (``kernels.wall_tables``)
-    """
-    n = 12
-    offsets, weights = quadrature(h, kernel_w, n)
+def sph_distance(dist: np.ndarray, normal: np.ndarray, cell: float, h: float, spacing: float,
+                 kernel: str) -> np.ndarray:
+    """The equivalent-plane distance ``ds`` on the grid nodes (see the module docstring):
+    ``d`` on flat faces, elsewhere within h the distance of the flat wall whose ghost lattice
+    hides the same volume, ``Phi(ds) = V(x)`` (``lattice_volume_map``; ``Phi`` continued to
+    negative distances, ``kernels.wall_table_signed``, so nodes inside the solid interpolate
+    smoothly). ``ds`` is smooth across an edge's bisector (unlike ``d``) and linear on faces, so
+    ``lookup_grid`` interpolates it directly (tricubic)."""
     vol = np.empty_like(dist)
-    volume_map(dist, cell, h, 2.0 * h / n, offsets, weights, vol)
-    dd = np.linspace(0.0, h, phi.shape[0])
-    d = np.clip(dist, 0.0, h)
-    # the same quadrature's value for a flat wall, so the ratio is exactly 1 on flat faces
-    step = 2.0 * h / n
-    chi = np.clip(0.5 - (dd[:, None] + offsets[None, :, 2]) / step, 0.0, 1.0)
-    flat = np.interp(d, dd, chi @ weights)
-    ratio = np.where(flat > 1e-4, vol / np.maximum(flat, 1e-4), 1.0)
-    ratio = np.clip(ratio, 0.0, 4.0)
-    target = np.clip(np.interp(d, dd, phi) * ratio, 0.0, phi[0])
-    # phi decreases from phi[0] at d = 0 to 0 at d = h: invert it by interpolation
-    ds = np.interp(target, phi[::-1], dd[::-1])
-    band = (dist > 0.0) & (dist < h)
-    return np.ascontiguousarray(np.where(band, ds, dist))
+    flat = np.empty(dist.shape, np.uint8)
+    lattice_volume_map(dist, normal, cell, h, spacing, DENSITY_KERNEL[kernel], vol, flat)
+    dd, phi = wall_table_signed(h, kernel, spacing)
+    last = int(np.nonzero(phi > 1e-12)[0][-1]) + 1  # phi vanishes beyond dd[last]
+    ds = np.interp(vol, phi[:last + 1][::-1], dd[:last + 1][::-1])
+    ds = np.where(vol > 1e-12, ds, np.maximum(dist, dd[last]))
+    out = np.where((flat == 1) | (dist <= -h) | (dist >= h), dist, ds)
+    return np.ascontiguousarray(out)
 
 
 # -- oriented triangle meshes ----------------------------------------------------------------
