@@ -50,7 +50,7 @@ _PRESET_DEFAULTS = {
     ),
     "dfsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
-        alpha=0.1, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
+        alpha=0.15, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
         contact_distance=0.5,
     ),
 }
@@ -67,9 +67,15 @@ class FluidParams:
     sound_speed        c0 of the Tait EOS, m/s (0: 10 x sqrt(2 g H) for fluid height H)
     gamma              Tait exponent
     viscosity          dynamic viscosity mu, Pa s (kelager and laminar models)
-    alpha              artificial viscosity coefficient (Monaghan); 0.1: with 0.02 water at
+    alpha              artificial viscosity coefficient (Monaghan); wcsph 0.1: with 0.02 water at
                        rest in a tank kept 0.26 J of sloshing per 9.4 kg (vrms 0.24 m/s) and
-                       the dam-break front ran 0.23 ahead; 0.1 gives 0.03 J and 0.16
+                       the dam-break front ran 0.23 ahead; 0.1 gives 0.03 J and 0.16. dfsph 0.15,
+                       measured 2026-12-13 on the Martin & Moyce dam break (front RMS at 12 / 8
+                       mm) and the hydrostatic tank (bottom pressure): alpha 0.1 0.077 / 0.22,
+                       -0.5%; 0.15 0.039 / 0.18, -1.5%; 0.2 0.047 / 0.12, -2.0%; 0.3 0.080 /
+                       0.081. The implicit solver's large steps carry less numerical dissipation
+                       than wcsph's (0.048 at 12 mm with 0.1); the viscosity acts only between
+                       approaching particles, so in water at rest it carries a little weight
     surface_tension    sigma, N/m (0 switches it off at no cost)
     surface_threshold  colour-field gradient threshold l, 1/m
     xsph               XSPH epsilon (0 switches it off at no cost)

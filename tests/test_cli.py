@@ -108,6 +108,8 @@ BAD = {
     "divergence tolerance out of range": (("spacing = 0.05",
                                            "spacing = 0.05\ndivergence_tolerance = 0.5"),
                                           "fluid.divergence_tolerance"),
+    "contact distance out of range": (("spacing = 0.05", "spacing = 0.05\ncontact_distance = 0"),
+                                      "fluid.contact_distance: must lie in [0.1, 1]"),
 }
 
 

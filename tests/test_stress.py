@@ -43,13 +43,33 @@ def test_overpacked_start_relaxes_without_exploding(preset):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 2026-12-13: wcsph mechanical energy rose 2.6% "
-                   "above its start over 20,000 steps (960 particles, 12.3 s; 3.0% before the "
-                   "walls' viscosity); open in issue 8")
-@pytest.mark.parametrize("preset", ["wcsph"])
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
 def test_long_slosh_conserves_mass_and_never_gains_energy(preset):
+    """20,000 steps of a column sloshing in a closed tank (960 particles): count and mass
+    exact, mechanical energy never above its start by more than 1% (measured 2026-12-13:
+    wcsph +6e-7 over 12.3 s, dfsph 0 over 100 s; wcsph rose 2.6% before the ghost-lattice
+    volume maps and the contacts that push out of every face)."""
     r = stress.slosh_long(preset)
     assert r["passed"], r
+
+
+@pytest.mark.parametrize("preset,bound", [("wcsph", 0.03), ("dfsph", 0.02)])
+def test_water_at_rest_stays_at_rest(preset, bound):
+    """A tank of water settled for 2 s under gravity ramped in over 0.4 s: rms speed at the end
+    below ``bound`` m/s and nothing leaks (measured 2026-12-13: wcsph 13 mm/s, dfsph 5 mm/s;
+    before the ghost-lattice edges and corners 52 and 66 mm/s at 1 s, and dfsph's water sank
+    into the floor edges and leaked through the floor: 16 particles by 2 s, rms 0.85 m/s)."""
+    from sph_bullet.simulation import gravity_ramp
+    from sph_bullet.validate import _tank_sim
+    sim = _tank_sim(preset, 0.0125, (0.25, 0.25), 0.15, 0.25)
+    g = sim.fluid.g.copy()
+    while sim.state.t < 2.0:
+        sim.fluid.g[:] = gravity_ramp(sim.state.t, 0.4) * g
+        sim.step(2.0 - sim.state.t)
+    v = sim.state.v
+    rms = float(np.sqrt((v ** 2).sum(1).mean()))
+    assert sim.escaped == 0 and rms < bound, rms
+    sim.close()
 
 
 URDF = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "urdf")

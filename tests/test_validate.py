@@ -1,5 +1,5 @@
-"""Validation cases (issue 5). Mass is exact; hydrostatic and dam break are held to the
-issue's tolerances in the slow suite (``pytest -m slow``)."""
+"""Validation cases (issue 5). Mass is exact; hydrostatic (small tank) and dam break are held
+to the issue's tolerances, the dam break in the slow suite (``pytest -m slow``)."""
 import pytest
 
 from sph_bullet.validate import dam_break, hydrostatic, mass, read_csv
@@ -16,20 +16,15 @@ def test_reference_data_is_the_experiment():
     assert head[:2] == ["T", "Z"] and ref.shape[0] == 20 and ref[0, 1] == pytest.approx(1.11)
 
 
-DFSPH_OPEN = pytest.mark.xfail(strict=True, reason=(
-    "measured 2026-12-13 at 12.5 mm: dfsph bottom pressure +2.0% (the divergence tolerance now "
-    "relative per step, as SPlisHSPlasH's; it was 9.6% low with an absolute 0.01 /s) but mean "
-    "density error 0.38% against 0.2%: the water at rest is not still (68 mm/s rms, issue 8). "
-    "Open in issue 5."))
-
-
-@pytest.mark.slow
 @pytest.mark.parametrize("preset,tol_p,tol_rho", [
-    # wcsph measured 2026-12-13 at 12.5 mm: 1.9% low (dp/ddepth 9663), density error 0.24%;
-    # close to the tolerance: the hydrostatic continuation of the wall pressure (needed for
-    # Archimedes, tests/test_bodies.py) lets the side walls carry part of the weight
+    # measured 2026-12-13 at 12.5 mm (4,800 particles): wcsph bottom pressure +0.14%, mean
+    # density error 0.25% (11 s); dfsph -1.5%, 0.099% (3 s; -0.5% with alpha 0.1: its
+    # artificial viscosity, between approaching particles only, carries a little of the weight).
+    # Before the ghost-lattice volume
+    # maps and the contacts at 0.5 r: wcsph -1.9%, 0.24%; dfsph +2.0%, 0.38% (its water at rest
+    # sank into the tank's edges and sat on the contacts compressed)
     ("wcsph", 0.02, 0.01),
-    pytest.param("dfsph", 0.02, 0.002, marks=DFSPH_OPEN)])
+    ("dfsph", 0.02, 0.002)])
 def test_hydrostatic(preset, tol_p, tol_rho):
     r = hydrostatic(preset)
     assert r["mean_density_error"] < tol_rho
@@ -39,10 +34,11 @@ def test_hydrostatic(preset, tol_p, tol_rho):
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
 def test_dam_break_front(preset):
-    """Front RMS in Z over T <= 3 at 12 mm (measured 2026-12-13: wcsph 0.063 in 1.3 s with
-    1,233 steps, dfsph 0.102 in 0.2 s with 108 steps; 0.16 and 0.21 before the walls'
-    hydrostatic pressure and viscosity). Finer is not closer: 0.18-0.38 at 6-8 mm, the front
-    runs ~13% ahead of the experiment's (free-slip floor, no gate; benchmarks/pareto.py)."""
+    """Front RMS in Z over T <= 3 at 12 mm (measured 2026-12-13: wcsph 0.048 in 1.6 s with
+    1,233 steps, dfsph 0.039 in 0.3 s with 104 steps; 0.063 and 0.102 before the ghost-lattice
+    edges, 0.16 and 0.21 before the walls' hydrostatic pressure and viscosity). Finer is not
+    closer: 0.18-0.26 at 6-8 mm, the front runs ahead of the experiment's (free-slip floor, no
+    gate; benchmarks/pareto.py)."""
     r = dam_break(preset)
     assert r["value"] <= 0.2
 

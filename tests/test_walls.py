@@ -62,12 +62,12 @@ def test_rest_lattice_in_a_tank_is_at_rest_density_at_faces_edges_and_corners(ta
     vertical = (lateral.max(1) < sp) & (z > 2 * sp) & (z < top)
     assert floor.any() and edge.any() and corner.any() and vertical.any()
     # nearest-face walls gave -10% along edges and -19% in corners (measured, 12.5 mm); the
-    # volume maps leave -4.4% (floor edges), -4.9% (vertical edges), -9.0% (corners): a deficit,
-    # which the clamped EOS turns into no pressure rather than a kick
+    # continuum volume maps -4.4%, -4.9% and -9.0%; the ghost-lattice maps leave the tricubic
+    # interpolation's error: +0.45% (floor edges), +0.54% (corners)
     assert abs(rho[floor].mean()) < 0.003
-    assert abs(rho[edge].mean()) < 0.06
-    assert abs(rho[vertical].mean()) < 0.06
-    assert abs(rho[corner].mean()) < 0.11
+    assert abs(rho[edge].mean()) < 0.008
+    assert abs(rho[vertical].mean()) < 0.008
+    assert abs(rho[corner].mean()) < 0.008
 
 
 def _probe(sim, p, e=1e-5):
@@ -98,3 +98,57 @@ def test_edge_bisector_sees_both_faces(tank):
     assert phi > 1.3 * one_face
     # the force pushes out of both faces (its direction on the kink follows one face)
     assert grad[0] < 0 and grad[2] < 0
+
+
+def test_volume_map_is_the_ghost_lattice_at_an_edge_and_a_corner():
+    """The lattice volume map at nodes equals a brute-force sum over the fluid's rest lattice
+    continued into the solid (a tank's floor edge and corner, cubic, h = 2 s)."""
+    from sph_bullet.walls import lattice_volume_map
+    from sph_bullet.density import DENSITY_KERNEL
+    s, h, cell = 1.0, 2.0, 0.5
+    # grid over [-3, 3]^2 x [-3, 7]: solid = x < 0 or y < 0 or z < 0 (the corner at the origin)
+    ax = np.arange(-6, 7) * cell
+    az = np.arange(-6, 15) * cell
+    X, Y, Z = np.meshgrid(ax, ax, az, indexing="ij")
+    P = np.stack([X, Y, Z], -1)
+    outside = np.minimum(np.minimum(X, Y), Z)  # distance to the nearest face, fluid side
+    inside = -np.sqrt(np.minimum(X, 0) ** 2 + np.minimum(Y, 0) ** 2 + np.minimum(Z, 0) ** 2)
+    dist = np.where(outside > 0, outside, inside)
+    normal = np.zeros(X.shape + (3,))
+    k = np.argmin(np.stack([X, Y, Z], -1), axis=-1)
+    np.put_along_axis(normal, k[..., None], 1.0, axis=-1)
+    vol = np.empty_like(dist)
+    flat = np.empty(dist.shape, np.uint8)
+    lattice_volume_map(np.ascontiguousarray(dist), np.ascontiguousarray(normal), cell, h, s,
+                       DENSITY_KERNEL["cubic"], vol, flat)
+    g = (np.arange(-5, 5) + 0.5) * s
+    GX, GY, GZ = np.meshgrid(g, g, g, indexing="ij")
+    ghost = np.stack([GX, GY, GZ], -1).reshape(-1, 3)
+    ghost = ghost[(ghost < 0).any(1)]
+    for node in [(7, 7, 7), (7, 8, 7), (7, 9, 14), (8, 8, 8)]:  # corners and an edge
+        x = P[node]
+        r = np.linalg.norm(ghost - x, axis=1)
+        truth = sum(K.cubic(ri, h) for ri in r[r < h]) * s ** 3
+        assert not flat[node]  # it sees more than one face
+        # the map averages laterally along an axis no face fixes: compare in the corner and
+        # along the edge's lattice lines, where every axis is anchored or the sum is uniform
+        assert vol[node] == pytest.approx(truth, abs=3e-3), (node, vol[node], truth)
+
+
+def test_contact_pushes_a_particle_out_of_both_faces_of_an_edge(tank):
+    """A particle inside the floor and the wall of a tank's edge leaves both: the push along
+    one face's normal (or the nodes' blended normal) left it inside the other."""
+    from sph_bullet.contacts import resolve_contacts
+    from sph_bullet.walls import WallData
+    sim, sp = tank
+    rc = sim.colliders.contact_distance(sim.colliders.colliders[0])
+    x = np.array([[0.1 * rc, 0.125, 0.2 * rc], [0.3 * rc, 0.125, -0.2 * rc]])
+    v = np.array([[-0.1, 0.0, -0.2], [0.0, 0.0, -0.3]])
+    w = WallData(1, 2)
+    sim.colliders.query(x, w)
+    imp = np.zeros_like(x)
+    resolve_contacts(x, v, w.d, w.ds, w.n, w.v, 0, rc, 0.0, 0.0, False, 1e-3, 1.0, imp)
+    assert (x[:, 0] >= rc - 1e-9).all() and (x[:, 2] >= rc - 1e-9).all(), x
+    # the approach along the push is gone (a single normal: what remains into the floor is
+    # taken out by the next step's contact)
+    assert (np.einsum("ij,ij->i", v, w.n[0]) >= -1e-12).all()
