@@ -75,7 +75,15 @@ class FluidParams:
                        -0.5%; 0.15 0.039 / 0.18, -1.5%; 0.2 0.047 / 0.12, -2.0%; 0.3 0.080 /
                        0.081. The implicit solver's large steps carry less numerical dissipation
                        than wcsph's (0.048 at 12 mm with 0.1); the viscosity acts only between
-                       approaching particles, so in water at rest it carries a little weight
+                       approaching particles, so in water at rest it carries a little weight.
+                       Keep alpha >= 0.05 in tanks under gravity: at 0 (and with the laminar model
+                       alone) water at rest boils (wcsph rms 28 mm/s -> 1.1 m/s in 0.6 s, dfsph
+                       -> 0.2 m/s). The mirrored wall force, 2 p_i rho0 grad Phi, is twice the
+                       energy-consistent one (p_i rho0 grad Phi: the derivative of the internal
+                       energy through the wall's share of the density), and does net work as the
+                       pressure fluctuates; with 1 p_i the growth stops at 85 mm/s, but the walls
+                       then carry half the pressure (not done: issue 8). alpha 0.05: wcsph 30
+                       mm/s, dfsph 10 mm/s after 2 s
     surface_tension    sigma, N/m (0 switches it off at no cost)
     surface_threshold  colour-field gradient threshold l, 1/m
     xsph               XSPH epsilon (0 switches it off at no cost)
