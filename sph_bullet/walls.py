@@ -273,6 +273,8 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
         pn0 = p0  # grad d: the chosen plane's normal
         pn1 = p1
         pn2 = p2
+        if dd >= band:
+            continue
         if smooth:  # ds itself is smooth: tricubic (exact on faces, where ds = d is linear)
             ds, q0, q1, q2 = _tricubic(sdist, i0, i1, i2, f0, f1, f2)
             p0 = 0.0
@@ -280,8 +282,6 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
             p2 = 0.0
         else:  # d from the planes, plus the trilinear correction sdist - dist
             ds += dd
-        if dd >= band:
-            continue
         dc = dd
         if convex:
             # contact normal round a body's convex edge: the blend of the nodes' normals
