@@ -51,7 +51,7 @@ _PRESET_DEFAULTS = {
     "dfsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
         alpha=0.15, surface_tension=0.0, xsph=0.0, integrator="euler", dt=0.0, cfl=0.4, dt_max=0.005,
-        contact_distance=0.5,
+        contact_distance=0.5, warm_start=True,
     ),
 }
 
@@ -101,7 +101,10 @@ class FluidParams:
                        the relative compression the remaining divergence would cause over one
                        step (SPlisHSPlasH's maxErrorV; 0.001 = 0.1%)
     max_iterations     DFSPH iteration cap per solve
-    warm_start         DFSPH: the density solve starts from the last step's pressure
+    warm_start         DFSPH: the density solve starts from the last step's pressure (dfsph: on;
+                       measured 2026-12-13: hydrostatic bottom pressure -0.75% against -1.5%
+                       cold, dam-break front 0.044 against 0.039, water at rest 5-7 mm/s rms;
+                       before the ghost-lattice walls it biased the bottom pressure by +9%)
     contact_distance   contacts hold particle centres this many radii r from colliders whose
                        walls are volume-mapped (primitives, cached mode), in [0.1, 1]; meshes
                        and direct mode keep r (``ColliderSet.contact_distance``). 1 for seed (its

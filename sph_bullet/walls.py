@@ -137,6 +137,17 @@ def _tricubic(f, i0, i1, i2, f0, f1, f2):
     return v, g0, g1, g2
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _node_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a, b, e):
+    """Corner (a, b, e) of the cell at (i0, i1, i2): its distance, normal and the tangent plane's
+    distance ``d_k + n_k.(x - x_k)`` at the point of fractions (f0, f1, f2)."""
+    dk = dist[i0 + a, i1 + b, i2 + e]
+    n0 = normal[i0 + a, i1 + b, i2 + e, 0]
+    n1 = normal[i0 + a, i1 + b, i2 + e, 1]
+    n2 = normal[i0 + a, i1 + b, i2 + e, 2]
+    return dk, n0, n1, n2, dk + cell * (n0 * (f0 - a) + n1 * (f1 - b) + n2 * (f2 - e))
+
+
 @njit(cache=True, fastmath=True)
 def _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a0, a1, a2, b0, b1, b2):
     """The nearest tangent plane among the cell's 8 nodes whose normal is more than 45 degrees
@@ -146,17 +157,12 @@ def _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a0, a1, a2, b0, b1,
     c1 = 0.0
     c2 = 0.0
     for c in range(8):
-        a = c & 1
-        b = (c >> 1) & 1
-        e = (c >> 2) & 1
-        n0 = normal[i0 + a, i1 + b, i2 + e, 0]
-        n1 = normal[i0 + a, i1 + b, i2 + e, 1]
-        n2 = normal[i0 + a, i1 + b, i2 + e, 2]
+        _, n0, n1, n2, pk = _node_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell,
+                                        c & 1, (c >> 1) & 1, (c >> 2) & 1)
         if n0 * a0 + n1 * a1 + n2 * a2 > 0.7 or n0 * b0 + n1 * b1 + n2 * b2 > 0.7:
             continue
         if n0 * n0 + n1 * n1 + n2 * n2 < 0.25:
             continue
-        pk = dist[i0 + a, i1 + b, i2 + e] + cell * (n0 * (f0 - a) + n1 * (f1 - b) + n2 * (f2 - e))
         if pk < best:
             best = pk
             c0 = n0
@@ -240,11 +246,7 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
             b = (c >> 1) & 1
             e = (c >> 2) & 1
             w = (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2)
-            dk = dist[i0 + a, i1 + b, i2 + e]
-            n0 = normal[i0 + a, i1 + b, i2 + e, 0]
-            n1 = normal[i0 + a, i1 + b, i2 + e, 1]
-            n2 = normal[i0 + a, i1 + b, i2 + e, 2]
-            pk = dk + cell * (n0 * (f0 - a) + n1 * (f1 - b) + n2 * (f2 - e))
+            dk, n0, n1, n2, pk = _node_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a, b, e)
             if pk < dd:
                 dd = pk
                 p0 = n0
