@@ -18,7 +18,7 @@ def test_reference_data_is_the_experiment():
 
 @pytest.mark.parametrize("preset,tol_p,tol_rho", [
     # measured 2026-12-13 at 12.5 mm (4,800 particles): wcsph bottom pressure +0.14%, mean
-    # density error 0.25% (11 s); dfsph -1.5%, 0.099% (3 s; -0.5% with alpha 0.1: its
+    # density error 0.25% (11 s); dfsph -0.75%, 0.097% (3 s; -1.5% cold, -0.5% cold with alpha 0.1: its
     # artificial viscosity, between approaching particles only, carries a little of the weight).
     # Before the ghost-lattice volume
     # maps and the contacts at 0.5 r: wcsph -1.9%, 0.24%; dfsph +2.0%, 0.38% (its water at rest
@@ -35,7 +35,7 @@ def test_hydrostatic(preset, tol_p, tol_rho):
 @pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
 def test_dam_break_front(preset):
     """Front RMS in Z over T <= 3 at 12 mm (measured 2026-12-13: wcsph 0.048 in 1.6 s with
-    1,233 steps, dfsph 0.039 in 0.3 s with 104 steps; 0.063 and 0.102 before the ghost-lattice
+    1,233 steps, dfsph 0.044 in 0.2 s with 105 steps (0.039 cold); 0.063 and 0.102 before the ghost-lattice
     edges, 0.16 and 0.21 before the walls' hydrostatic pressure and viscosity). Finer is not
     closer: 0.18-0.26 at 6-8 mm, the front runs ahead of the experiment's (free-slip floor, no
     gate; benchmarks/pareto.py)."""
