@@ -111,7 +111,6 @@ class Collider:
     cell: float = 0.0
     dist: np.ndarray | None = None
     sdist: np.ndarray | None = None
-    smooth: bool = False  # sdist is the SPH distance itself (volume map), not d + a correction
     normal: np.ndarray | None = None
     band: float = 0.0
     # pose and velocity
@@ -122,6 +121,13 @@ class Collider:
     ang_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     aabb_local: tuple | None = None
     read_t: float = 0.0  # simulated time of the last pose read (kinematic velocity)
+
+    @property
+    def volume_mapped(self) -> bool:
+        """Made of primitives and cached: the grid's ``sdist`` is the ghost-lattice SPH distance
+        itself (``walls.sph_distance``, interpolated tricubic), not ``d`` plus a correction."""
+        return self.mode == "cached" and all(
+            s.kind in ("box", "sphere", "cylinder", "capsule") for s in self.shapes)
 
     def read_pose(self, dt: float | None = None, velocity_from_engine: bool = False):
         pos, q = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
@@ -159,13 +165,15 @@ class ColliderSet:
                spacing; a concave edge's distance is off by up to a quarter cell)
     kernel     density kernel of the fluid ("cubic", "wendland", "poly6"): the volume maps of
                edges and corners (``walls.sph_distance``) integrate it
+    contact    contact distance from volume-mapped colliders, m (default: the radius;
+               ``contact_distance``)
     """
 
     def __init__(self, client: int, radius: float, support: float, resolution: float | None = None,
-                 kernel: str = "cubic"):
+                 kernel: str = "cubic", contact: float | None = None):
         self.client = client
         self.radius = float(radius)
-        self.contact = float(radius)  # contact distance of volume-mapped colliders (settable)
+        self.contact = float(contact or radius)  # contact distance of volume-mapped colliders
         self.support = float(support)
         self.resolution = float(resolution or radius)
         self.kernel = kernel
@@ -287,7 +295,6 @@ class ColliderSet:
             cell = float(((lhi - llo).prod() / 8_000_000) ** (1 / 3))
             dims = np.maximum(np.ceil((lhi - llo) / cell).astype(int) + 1, 2)
         c.origin, c.cell, c.band = llo.astype(np.float64), float(cell), float(band)
-        c.smooth = self._volume_mapped(c)
         c.aabb_local = (llo, lhi)
         key = self._cache_key(c)
         path = os.path.join(CACHE_DIR, f"{key}.npz")
@@ -405,7 +412,7 @@ class ColliderSet:
         """Equivalent-plane distances for the SPH wall terms (``walls.sph_distance``); a mesh
         has no volume map (no closed inside to integrate over), so it keeps the nearest-face
         distance (signed behind an oriented mesh, ``_sign_behind_mesh``)."""
-        if not self._volume_mapped(c):
+        if not c.volume_mapped:
             return dist.copy()
         return sph_distance(dist, normal, c.cell, self.support, 2.0 * self.radius, self.kernel)
 
@@ -414,11 +421,7 @@ class ColliderSet:
         walls' SPH terms see edges and corners (volume-mapped primitives), the particle radius
         elsewhere (meshes and direct mode see the nearest face only; at 0.5 r the pool scene's
         stepped mesh leaked 111 particles in 1.5 s against 11 at r)."""
-        return self.contact if c.smooth else self.radius
-
-    @staticmethod
-    def _volume_mapped(c: Collider) -> bool:
-        return all(s.kind in ("box", "sphere", "cylinder", "capsule") for s in c.shapes)
+        return self.contact if c.volume_mapped else self.radius
 
     # -- per step -------------------------------------------------------------------------
     def update_poses(self, t: float):
@@ -445,7 +448,7 @@ class ColliderSet:
                 c._aabb = (lo, hi)
             if c.mode == "cached":
                 lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
-                            c.dist, c.sdist, c.normal, min(c.band, self.support), c.smooth,
+                            c.dist, c.sdist, c.normal, min(c.band, self.support), c.volume_mapped,
                             self.contact_distance(c), walls.d[ci],
                             walls.ds[ci], walls.n[ci], walls.g[ci], walls.v[ci], self._cand)
                 total += int(self._cand[0])

@@ -186,14 +186,20 @@ def _radial_table(w_of_r, h: float, spacing: float | None):
         seg = 0.5 * (p[1:] + p[:-1]) * np.diff(zz)
         tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
         return tail[::4].copy(), -p[::4].copy()
-    n_layers = int(math.ceil(h / spacing)) + 1
-    phi = np.zeros_like(d)
     dphi = np.zeros_like(d)
-    for k in range(n_layers):
+    for k in range(int(math.ceil(h / spacing)) + 1):
         z = d + spacing * (0.5 + k)
-        phi += spacing * _plane_integral(w_of_r, h, z)
         dphi -= spacing * 2.0 * PI * np.array([w_of_r(zi) if zi < h else 0.0 for zi in z]) * z
-    return phi, dphi
+    return _layer_sum(w_of_r, h, spacing, d), dphi
+
+
+def _layer_sum(w_of_r, h: float, spacing: float, d: np.ndarray) -> np.ndarray:
+    """Phi(d) = s sum_k P(|d + (k + 1/2) s|), k >= 0: the ghost layers behind a wall seen from
+    signed distance d (layers on both sides of a particle behind it, d < 0)."""
+    phi = np.zeros_like(d)
+    for k in range(int(math.ceil((h - min(float(d.min()), 0.0)) / spacing)) + 1):
+        phi += spacing * _plane_integral(w_of_r, h, np.abs(d + spacing * (0.5 + k)))
+    return phi
 
 
 def kernel_function(name: str, h: float):
@@ -225,12 +231,8 @@ def wall_table_signed(h: float, density_kernel: str, spacing: float):
     of ``wall_tables`` continued behind the wall (a particle at d < 0 sees the layers at
     ``|d + (k + 1/2) s|`` on both of its sides), strictly decreasing from about 1 at -h to 0 at
     ``h - s/2``. The volume maps (``walls.sph_distance``) invert it."""
-    w = kernel_function(density_kernel, h)
     d = np.linspace(-h, h, 2 * WALL_TABLE_N - 1)
-    phi = np.zeros_like(d)
-    for k in range(int(math.ceil(2.0 * h / spacing)) + 1):
-        phi += spacing * _plane_integral(w, h, np.abs(d + spacing * (0.5 + k)))
-    return d, phi
+    return d, _layer_sum(kernel_function(density_kernel, h), h, spacing, d)
 
 
 @functools.lru_cache(maxsize=32)

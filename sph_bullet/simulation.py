@@ -91,8 +91,11 @@ class Simulation:
         self.n0 = self.state.n
         self.mass0 = mass * self.n0
         self.timer = PhaseTimer()
+        # contacts hold particle centres fluid.contact_distance radii from volume-mapped walls
+        # (ColliderSet.contact_distance)
         self.colliders = ColliderSet(self.client, params.radius, params.h,
-                                     collider_resolution or None, params.kernel)
+                                     collider_resolution or None, params.kernel,
+                                     params.contact_distance * params.radius)
         self.walls = WallData(0, self.state.n)
         self.fluid = FluidSolver(params, self.state, gravity, self.walls, self.timer)
         lo = np.asarray(domain[0] if domain else (-np.inf,) * 3, float)
@@ -110,9 +113,6 @@ class Simulation:
         self._impulse = np.zeros_like(self.state.x)
         self.contacts = 0
         self.max_density_error = 0.0
-        # contacts hold particle centres this far from volume-mapped walls (fluid.contact_distance
-        # radii; ColliderSet.contact_distance)
-        self.colliders.contact = params.contact_distance * params.radius
         # runaway guard: far above anything the EOS or a fall in the domain can produce
         span = float(np.max(hi - lo)) if np.all(np.isfinite(hi - lo)) else 100.0
         self.max_speed = 10.0 * max(params.sound, math.sqrt(2 * 9.81 * span), 10.0)

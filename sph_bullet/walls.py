@@ -258,11 +258,12 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
                 x0n = n0
                 x1n = n1
                 x2n = n2
-            ck = sdist[i0 + a, i1 + b, i2 + e] - (0.0 if smooth else dk)
-            ds += w * ck
-            q0 += (1.0 if a else -1.0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2) * ck
-            q1 += (f0 if a else 1.0 - f0) * (1.0 if b else -1.0) * (f2 if e else 1.0 - f2) * ck
-            q2 += (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (1.0 if e else -1.0) * ck
+            if not smooth:  # the trilinear correction sdist - dist (smooth: tricubic below)
+                ck = sdist[i0 + a, i1 + b, i2 + e] - dk
+                ds += w * ck
+                q0 += (1.0 if a else -1.0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2) * ck
+                q1 += (f0 if a else 1.0 - f0) * (1.0 if b else -1.0) * (f2 if e else 1.0 - f2) * ck
+                q2 += (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (1.0 if e else -1.0) * ck
             m0 += w * n0
             m1 += w * n1
             m2 += w * n2
