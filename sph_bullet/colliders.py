@@ -34,12 +34,13 @@ import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import pybullet as pb
 
 from .params import ConfigError
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
-                    sph_distance)
+                    planar_cells, sph_distance)
 
 GRID_VERSION = 6  # bump when the cached grid contents change
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
@@ -68,6 +69,9 @@ def check_urdf(path: str, where: str) -> None:
         full = fn if os.path.isabs(fn) else os.path.join(base, fn)
         if not os.path.isfile(full):
             raise ConfigError(f"{where}: mesh {fn!r} named in {path} not found")
+
+
+LOOKUP_CHUNK = 1024  # particles per scheduling chunk of the grid lookup
 
 
 @dataclass
@@ -112,6 +116,7 @@ class Collider:
     dist: np.ndarray | None = None
     sdist: np.ndarray | None = None
     normal: np.ndarray | None = None
+    planar: np.ndarray | None = None  # uint8 per cell: on one flat face (walls.planar_cells)
     band: float = 0.0
     # pose and velocity
     pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -305,12 +310,14 @@ class ColliderSet:
                     c.dist = np.ascontiguousarray(z["dist"])
                     c.sdist = np.ascontiguousarray(z["sdist"])
                     c.normal = np.ascontiguousarray(z["normal"])
+                    c.planar = self._planar(c)
                     return
             except (OSError, ValueError, KeyError):
                 pass  # corrupt cache entry: rebuild it
         dist, normal = self._sample_grid(c, llo, cell, dims, band)
         c.dist, c.normal = dist, normal
         c.sdist = self._sph_distance(c, dist, normal)
+        c.planar = self._planar(c)
         try:
             os.makedirs(CACHE_DIR, exist_ok=True)
             tmp = path + f".{os.getpid()}.tmp.npz"
@@ -318,6 +325,13 @@ class ColliderSet:
             os.replace(tmp, path)
         except OSError:
             pass  # a read-only cache only costs the rebuild next time
+
+    def _planar(self, c: Collider) -> np.ndarray:
+        """The grid's cells on one flat face (``walls.planar_cells``), within the lookup's band
+        (derived from the grid each load, not cached: 0.3 s for the 8M-node peer tank)."""
+        out = np.empty(c.dist.shape, np.uint8)
+        planar_cells(c.dist, c.sdist, c.normal, c.cell, min(c.band, self.support) + c.cell, out)
+        return out
 
     def _sample_grid(self, c: Collider, llo, cell: float, dims, band: float):
         """``getClosestPoints`` at the grid nodes (body frame). Coarse to fine: a pass at 4x the
@@ -447,10 +461,18 @@ class ColliderSet:
             if not (c.kinematic or c.dynamic):
                 c._aabb = (lo, hi)
             if c.mode == "cached":
-                lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
-                            c.dist, c.sdist, c.normal, min(c.band, self.support), c.volume_mapped,
-                            self.contact_distance(c), walls.d[ci],
-                            walls.ds[ci], walls.n[ci], walls.g[ci], walls.v[ci], self._cand)
+                band = min(c.band, self.support)
+                # nodes clamped at the grid's band are that far from the body; every point of
+                # their cell is beyond the lookup's band when it is a cell diagonal further
+                far = c.band * (1.0 - 1e-9) if c.band - math.sqrt(3.0) * c.cell > band else FAR
+                # dynamic chunks: the particles near a wall (a tank's floor) are a run of the
+                # cell order, and static halves left one thread all the work (peer dam break
+                # at 125k particles: 8.7 -> 3.0 ms)
+                with numba.parallel_chunksize(LOOKUP_CHUNK):
+                    lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
+                                c.dist, c.sdist, c.normal, c.planar, band, far, c.volume_mapped,
+                                self.contact_distance(c), walls.d[ci], walls.ds[ci], walls.n[ci],
+                                walls.g[ci], walls.v[ci], self._cand)
                 total += int(self._cand[0])
             else:
                 total += self._query_direct(ci, c, x, walls, lo, hi)

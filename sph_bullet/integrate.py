@@ -53,16 +53,39 @@ def leapfrog_step(x, v, a, a_prev, dv, dt, dt_prev):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def max_norms(v, a):
-    """(max |v|, max |a|) over the particles."""
-    n = v.shape[0]
-    vm = np.zeros(n)
-    am = np.zeros(n)
+    """(max |v|, max |a|) over the particles (reductions, no allocation in the step)."""
+    vm = 0.0
+    am = 0.0
+    for i in prange(v.shape[0]):
+        vm = max(vm, v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2)
+        am = max(am, a[i, 0] ** 2 + a[i, 1] ** 2 + a[i, 2] ** 2)
+    return math.sqrt(vm), math.sqrt(am)
+
+
+@njit(parallel=True, cache=True)
+def scan_state(x, v, rho, lo, hi):
+    """One pass of the run's guard over the state: (particles outside [lo, hi], first particle
+    with a non-finite position, velocity or density (-1: none), the largest |v|^2).
+
+    Not fastmath: the finiteness tests must see NaN and inf."""
+    n = x.shape[0]
+    out = 0
+    bad = n
+    v2 = 0.0
     for i in prange(n):
-        vm[i] = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
-        am[i] = a[i, 0] ** 2 + a[i, 1] ** 2 + a[i, 2] ** 2
-    if n == 0:
-        return 0.0, 0.0
-    return math.sqrt(vm.max()), math.sqrt(am.max())
+        ok = math.isfinite(rho[i])
+        outside = False
+        s = 0.0
+        for d in range(3):
+            ok = ok and math.isfinite(x[i, d]) and math.isfinite(v[i, d])
+            outside = outside or x[i, d] < lo[d] or x[i, d] > hi[d]
+            s += v[i, d] * v[i, d]
+        out += 1 if outside else 0
+        if not ok:
+            bad = min(bad, i)
+        elif s > v2:
+            v2 = s
+    return out, (bad if bad < n else -1), v2
 
 
 def stable_dt(h: float, radius: float, sound: float, nu: float, v_max: float, a_max: float,

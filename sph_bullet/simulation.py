@@ -23,6 +23,7 @@ from .colliders import ColliderSet
 from .config import BodyConfig, ColliderConfig, SceneConfig, load_scene
 from .contacts import contact_wrench, resolve_contacts
 from .forces import wall_reaction
+from .integrate import scan_state
 from .params import ConfigError, FluidParams
 from .solver import FluidSolver
 from .state import FluidState, sample_block
@@ -323,19 +324,16 @@ class Simulation:
         step, the particle and the quantity (the caller saves ``last_good`` and flushes)."""
         s = self.state
         lo, hi = self.domain
-        out = np.any((s.x < lo) | (s.x > hi), axis=1)
-        self.escaped = int(out.sum())
-        for name, arr in (("position", s.x), ("velocity", s.v), ("density", s.rho)):
-            ok = np.isfinite(arr) if arr.ndim == 1 else np.isfinite(arr).all(1)
-            if not ok.all():
-                bad = int(np.flatnonzero(~ok)[0])
-                raise SimulationError(f"step {s.steps}: particle {int(s.ids[bad])} has a "
-                                      f"non-finite {name} at t = {s.t:.4g} s")
-        speed2 = np.einsum("ij,ij->i", s.v, s.v)
-        k = int(np.argmax(speed2)) if s.n else 0
-        if s.n and speed2[k] > self.max_speed ** 2:
+        self.escaped, bad, v2 = scan_state(s.x, s.v, s.rho, lo, hi)
+        if bad >= 0:
+            name = next(k for k, arr in (("position", s.x), ("velocity", s.v), ("density", s.rho))
+                        if not np.isfinite(arr[bad]).all())
+            raise SimulationError(f"step {s.steps}: particle {int(s.ids[bad])} has a "
+                                  f"non-finite {name} at t = {s.t:.4g} s")
+        if v2 > self.max_speed ** 2:
+            k = int(np.argmax(np.einsum("ij,ij->i", s.v, s.v)))
             raise SimulationError(f"step {s.steps}: particle {int(s.ids[k])} runs away at "
-                                  f"{math.sqrt(speed2[k]):.3g} m/s (limit {self.max_speed:.3g} "
+                                  f"{math.sqrt(v2):.3g} m/s (limit {self.max_speed:.3g} "
                                   f"m/s) at t = {s.t:.4g} s")
 
     # -- checkpoints ----------------------------------------------------------------------

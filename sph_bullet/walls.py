@@ -171,15 +171,83 @@ def _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a0, a1, a2, b0, b1,
     return best, c0, c1, c2
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, m0, m1, m2, p0, p1, p2, out_d, out_ds,
+              out_n, out_g, out_v):
+    """Particle i's answer, body frame to world: contact distance ``dc`` and normal ``m``,
+    ``ds = dc`` (the caller overwrites it off flat faces), gradient ``p`` of ds, and the body's
+    velocity at the closest surface point, ``dd`` along the normal from the particle (``r`` is
+    the particle relative to the body's origin, world axes)."""
+    out_d[i] = dc
+    out_ds[i] = dc
+    w0 = rot[0, 0] * m0 + rot[0, 1] * m1 + rot[0, 2] * m2
+    w1 = rot[1, 0] * m0 + rot[1, 1] * m1 + rot[1, 2] * m2
+    w2 = rot[2, 0] * m0 + rot[2, 1] * m1 + rot[2, 2] * m2
+    out_n[i, 0] = w0
+    out_n[i, 1] = w1
+    out_n[i, 2] = w2
+    out_g[i, 0] = rot[0, 0] * p0 + rot[0, 1] * p1 + rot[0, 2] * p2
+    out_g[i, 1] = rot[1, 0] * p0 + rot[1, 1] * p1 + rot[1, 2] * p2
+    out_g[i, 2] = rot[2, 0] * p0 + rot[2, 1] * p1 + rot[2, 2] * p2
+    s0 = r0 - dd * w0
+    s1 = r1 - dd * w1
+    s2 = r2 - dd * w2
+    out_v[i, 0] = lin_vel[0] + ang_vel[1] * s2 - ang_vel[2] * s1
+    out_v[i, 1] = lin_vel[1] + ang_vel[2] * s0 - ang_vel[0] * s2
+    out_v[i, 2] = lin_vel[2] + ang_vel[0] * s1 - ang_vel[1] * s0
+
+
+@njit(parallel=True, cache=True)
+def planar_cells(dist, sdist, normal, cell, band, out):
+    """``out[i, j, k] = 1`` where the cell with lower corner (i, j, k) lies on one flat face:
+    the 64 nodes of its tricubic stencil (i-1..i+2 per axis, inside the grid) share one tangent
+    plane (normal, and offset ``d - n.x`` to 1e-9 cell) and carry ``sdist == dist``. There both
+    the tricubic ``ds`` and the smallest tangent plane are that plane's distance, so the lookup
+    reads one node instead of 8 planes and 64 stencil values (``lookup_grid``). Cells whose
+    first node is beyond ``band`` are left 0 (the lookup skips them before)."""
+    nx, ny, nz = dist.shape
+    tol = 1e-9 * cell
+    out[:] = 0
+    for i in prange(1, nx - 2):
+        for j in range(1, ny - 2):
+            for k in range(1, nz - 2):
+                d0 = dist[i, j, k]
+                if d0 >= band or sdist[i, j, k] != d0:
+                    continue
+                n0 = normal[i, j, k, 0]
+                n1 = normal[i, j, k, 1]
+                n2 = normal[i, j, k, 2]
+                ok = True
+                for a in range(-1, 3):
+                    for b in range(-1, 3):
+                        for e in range(-1, 3):
+                            dk = dist[i + a, j + b, k + e]
+                            ok = ok and sdist[i + a, j + b, k + e] == dk \
+                                and abs(normal[i + a, j + b, k + e, 0] - n0) <= 1e-9 \
+                                and abs(normal[i + a, j + b, k + e, 1] - n1) <= 1e-9 \
+                                and abs(normal[i + a, j + b, k + e, 2] - n2) <= 1e-9 \
+                                and abs(dk - d0 - cell * (n0 * a + n1 * b + n2 * e)) <= tol
+                        if not ok:
+                            break
+                    if not ok:
+                        break
+                if ok:
+                    out[i, j, k] = 1
+
+
 @njit(parallel=True, cache=True, fastmath=True)
-def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist, normal, band,
-                smooth, radius, out_d, out_ds, out_n, out_g, out_v, cand):
+def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist, normal, planar,
+                band, far, smooth, radius, out_d, out_ds, out_n, out_g, out_v, cand):
     """Cached-mode wall query of one collider for every particle.
 
     Broad phase: a particle outside the world AABB [lo, hi] (already widened by the margin)
     gets ``FAR``. Otherwise ``x`` goes into the body frame (``rot`` is body-to-world), the grid
     (origin, cell size, node arrays ``dist`` (nx, ny, nz) and ``normal`` (nx, ny, nz, 3)) is
-    looked up: the distance as the smallest tangent plane of the cell's 8 nodes (see below);
+    looked up: a particle whose cell's first node reads at least ``far`` (a distance that
+    puts every point of the cell beyond ``band``: the grid's clamp, when it exceeds ``band`` by a
+    cell diagonal) is far from the body after one load, as most of a tank's water is; one in a
+    ``planar`` cell (``planar_cells``: on one flat face) reads its distance, ``ds`` and both
+    normals from one node's plane; else the distance as the smallest tangent plane of the cell's 8 nodes (see below);
     the SPH distance ``ds`` and its gradient ``g`` either from ``sdist`` directly by tricubic
     interpolation (``smooth``: a volume-mapped collider, whose ``sdist`` is smooth) or as that
     distance plus the trilinear correction ``sdist - dist`` (meshes). The contact normal ``n``
@@ -215,6 +283,15 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
         i0, f0 = _locate(g0, nx)
         i1, f1 = _locate(g1, ny)
         i2, f2 = _locate(g2, nz)
+        if dist[i0, i1, i2] >= far:
+            continue
+        if planar[i0, i1, i2]:  # one flat face: d = ds = its plane, n = g = its normal
+            _, m0, m1, m2, dd = _node_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, 0, 0, 0)
+            if dd >= band:
+                continue
+            _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dd, m0, m1, m2, m0, m1, m2,
+                      out_d, out_ds, out_n, out_g, out_v)
+            continue
         # distance: the smallest of the 8 corner nodes' tangent planes, d_k + n_k.(x - x_k),
         # exact on faces and in concave edges (where trilinear interpolation of the kinked
         # distance field halves it and contacts would shove particles into the fluid);
@@ -324,27 +401,10 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
                         m1 = e1 / push
                         m2 = e2 / push
                         dc = radius - push
-        out_d[i] = dc
+        _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, m0, m1, m2,
+                  p0 + q0 / cell, p1 + q1 / cell, p2 + q2 / cell, out_d, out_ds, out_n, out_g,
+                  out_v)
         out_ds[i] = ds
-        w0 = rot[0, 0] * m0 + rot[0, 1] * m1 + rot[0, 2] * m2
-        w1 = rot[1, 0] * m0 + rot[1, 1] * m1 + rot[1, 2] * m2
-        w2 = rot[2, 0] * m0 + rot[2, 1] * m1 + rot[2, 2] * m2
-        out_n[i, 0] = w0
-        out_n[i, 1] = w1
-        out_n[i, 2] = w2
-        p0 += q0 / cell
-        p1 += q1 / cell
-        p2 += q2 / cell
-        out_g[i, 0] = rot[0, 0] * p0 + rot[0, 1] * p1 + rot[0, 2] * p2
-        out_g[i, 1] = rot[1, 0] * p0 + rot[1, 1] * p1 + rot[1, 2] * p2
-        out_g[i, 2] = rot[2, 0] * p0 + rot[2, 1] * p1 + rot[2, 2] * p2
-        # surface velocity of the body at the particle's closest surface point
-        s0 = r0 - dd * w0
-        s1 = r1 - dd * w1
-        s2 = r2 - dd * w2
-        out_v[i, 0] = lin_vel[0] + ang_vel[1] * s2 - ang_vel[2] * s1
-        out_v[i, 1] = lin_vel[1] + ang_vel[2] * s0 - ang_vel[0] * s2
-        out_v[i, 2] = lin_vel[2] + ang_vel[0] * s1 - ang_vel[1] * s0
     cand[0] = count
 
 
