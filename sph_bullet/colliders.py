@@ -40,7 +40,7 @@ import pybullet as pb
 
 from .params import ConfigError
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
-                    planar_cells, sph_distance)
+                    cell_flags, sph_distance)
 
 GRID_VERSION = 6  # bump when the cached grid contents change
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
@@ -116,7 +116,7 @@ class Collider:
     dist: np.ndarray | None = None
     sdist: np.ndarray | None = None
     normal: np.ndarray | None = None
-    planar: np.ndarray | None = None  # uint8 per cell: on one flat face (walls.planar_cells)
+    flags: np.ndarray | None = None  # uint8 per cell: what the lookup needs (walls.cell_flags)
     band: float = 0.0
     # pose and velocity
     pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -310,14 +310,14 @@ class ColliderSet:
                     c.dist = np.ascontiguousarray(z["dist"])
                     c.sdist = np.ascontiguousarray(z["sdist"])
                     c.normal = np.ascontiguousarray(z["normal"])
-                    c.planar = self._planar(c)
+                    self._ready(c)
                     return
             except (OSError, ValueError, KeyError):
                 pass  # corrupt cache entry: rebuild it
         dist, normal = self._sample_grid(c, llo, cell, dims, band)
         c.dist, c.normal = dist, normal
         c.sdist = self._sph_distance(c, dist, normal)
-        c.planar = self._planar(c)
+        self._ready(c)
         try:
             os.makedirs(CACHE_DIR, exist_ok=True)
             tmp = path + f".{os.getpid()}.tmp.npz"
@@ -326,12 +326,20 @@ class ColliderSet:
         except OSError:
             pass  # a read-only cache only costs the rebuild next time
 
-    def _planar(self, c: Collider) -> np.ndarray:
-        """The grid's cells on one flat face (``walls.planar_cells``), within the lookup's band
-        (derived from the grid each load, not cached: 0.3 s for the 8M-node peer tank)."""
-        out = np.empty(c.dist.shape, np.uint8)
-        planar_cells(c.dist, c.sdist, c.normal, c.cell, min(c.band, self.support) + c.cell, out)
-        return out
+    def _ready(self, c: Collider):
+        """The grid as the lookup reads it: float32 node arrays (half the memory traffic of a
+        lookup that runs after the fluid's passes have evicted the grid from cache: peer tank
+        330 -> 165 MB; the distances stay within 1e-7 relative) and the cell flags."""
+        band = min(c.band, self.support)
+        # a cell whose corners all read this much lies beyond the band everywhere; the grid's
+        # clamp (c.band) must reach it, else no cell is far
+        far = band + 0.5 * math.sqrt(3.0) * c.cell
+        far = far if far <= c.band * (1.0 - 1e-6) else FAR
+        c.flags = np.empty(c.dist.shape, np.uint8)
+        cell_flags(c.dist, c.sdist, c.normal, c.cell, band + c.cell, far, c.flags)
+        c.dist = c.dist.astype(np.float32)
+        c.sdist = c.sdist.astype(np.float32)
+        c.normal = c.normal.astype(np.float32)
 
     def _sample_grid(self, c: Collider, llo, cell: float, dims, band: float):
         """``getClosestPoints`` at the grid nodes (body frame). Coarse to fine: a pass at 4x the
@@ -461,16 +469,13 @@ class ColliderSet:
             if not (c.kinematic or c.dynamic):
                 c._aabb = (lo, hi)
             if c.mode == "cached":
-                band = min(c.band, self.support)
-                # nodes clamped at the grid's band are that far from the body; every point of
-                # their cell is beyond the lookup's band when it is a cell diagonal further
-                far = c.band * (1.0 - 1e-9) if c.band - math.sqrt(3.0) * c.cell > band else FAR
                 # dynamic chunks: the particles near a wall (a tank's floor) are a run of the
                 # cell order, and static halves left one thread all the work (peer dam break
                 # at 125k particles: 8.7 -> 3.0 ms)
                 with numba.parallel_chunksize(LOOKUP_CHUNK):
                     lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
-                                c.dist, c.sdist, c.normal, c.planar, band, far, c.volume_mapped,
+                                c.dist, c.sdist, c.normal, c.flags, min(c.band, self.support),
+                                c.volume_mapped,
                                 self.contact_distance(c), walls.d[ci], walls.ds[ci], walls.n[ci],
                                 walls.g[ci], walls.v[ci], self._cand)
                 total += int(self._cand[0])

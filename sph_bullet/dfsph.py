@@ -27,6 +27,13 @@ density solve on v*, ``x += dt v*`` (symplectic Euler, so ``fluid.integrator`` i
 
 Warm start (``fluid.warm_start``, Bender & Koschier 2017 sec. 4.2): the density solve first
 applies the previous step's stiffness, so in slowly changing flow it starts near the answer.
+
+Fused passes (positions are fixed until the drift, so every pair sum of a step shares them):
+``dfsph_begin`` gives density, alpha, the divergence on v_t and the warm start's velocity
+change (which depends on x and k only, so it is added at the kick) in one pass over the pairs;
+the force pass returns the divergence its viscosity reads anyway, so the divergence solve's
+first convergence check costs no pass of its own. A step that converges at the minimum
+iterations makes 8 pair passes instead of 12 (peer dam break, 125k particles: see the README).
 """
 from __future__ import annotations
 
@@ -35,7 +42,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .density import summation_density
+from .density import density_w
 from .forces import VISC_MODEL, wcsph_forces
 from .kernels import KERNEL_NAMES, accurate_dwdr, table_lookup
 
@@ -49,21 +56,45 @@ WARM_START = 0.8
 # ``r + tiny`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _error_stiffness(div, rho_n, alpha, dt, density_mode):
+    """(error, stiffness) of one particle from its divergence ``div`` (see the module doc)."""
+    if density_mode:
+        err = max(rho_n + dt * div - 1.0, 0.0)
+        return err, err * alpha / (dt * dt)
+    err = max(div, 0.0)
+    return err, err * alpha / dt
+
+
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_alpha(x, nbr, cnt, vol, h, kind, wall_d, wall_n, dphi, alpha):
+def dfsph_begin(x, v, nbr, cnt, m, vol, h, dens_kind, kind, rho0, wall_d, wall_n, phi, dphi,
+                k_warm, dt, rho, alpha, div, dv_warm):
+    """The step's first pass over the pairs, at x_t and v_t: density (with self and walls),
+    ``alpha = 1 / D`` (module doc), the pairs' part of the divergence ``div`` (the walls' is
+    added by ``dfsph_stiffness_from``) and the warm start's velocity change
+    ``dv_warm = -dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]`` for ``k = k_warm``
+    (zeros: none). Writes rho, alpha, div, dv_warm."""
     n_walls = wall_d.shape[0]
     tiny = 1e-9 * h  # r + tiny: the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
     for i in prange(x.shape[0]):
+        ki = k_warm[i]
+        w = 0.0
         sx = 0.0
         sy = 0.0
         sz = 0.0
         sq = 0.0
+        dv = 0.0
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
-            r = math.sqrt(rx * rx + ry * ry + rz * rz)
+            r2 = rx * rx + ry * ry + rz * rz
+            w += density_w(dens_kind, r2, h)
+            r = math.sqrt(r2)
             gw = vol * accurate_dwdr(kind, r, h) / (r + tiny)
             gx = gw * rx
             gy = gw * ry
@@ -72,20 +103,58 @@ def dfsph_alpha(x, nbr, cnt, vol, h, kind, wall_d, wall_n, dphi, alpha):
             sy += gy
             sz += gz
             sq += gx * gx + gy * gy + gz * gz
+            dv += gx * (v[i, 0] - v[j, 0]) + gy * (v[i, 1] - v[j, 1]) + gz * (v[i, 2] - v[j, 2])
+            kk = ki + k_warm[j]
+            ax += kk * gx
+            ay += kk * gy
+            az += kk * gz
+        b = 0.0
         gx = 0.0
         gy = 0.0
         gz = 0.0
         for c in range(n_walls):
             d = wall_d[c, i]
+            b += table_lookup(phi, d, h)
             if d < h:
                 s = table_lookup(dphi, d, h)
-                gx += s * wall_n[c, i, 0]
-                gy += s * wall_n[c, i, 1]
-                gz += s * wall_n[c, i, 2]
+                nx = wall_n[c, i, 0]
+                ny = wall_n[c, i, 1]
+                nz = wall_n[c, i, 2]
+                gx += s * nx
+                gy += s * ny
+                gz += s * nz
+        rho[i] = m * w + rho0 * b
         # mirrored walls (k_b = k_i): D = (S + 2G).(S + G) + sum |V grad W|^2
         den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
             + (sz + 2.0 * gz) * (sz + gz) + sq
         alpha[i] = 1.0 / den if den > 1e-9 else 0.0
+        div[i] = dv
+        dv_warm[i, 0] = -dt * (ax + 2.0 * ki * gx)
+        dv_warm[i, 1] = -dt * (ay + 2.0 * ki * gy)
+        dv_warm[i, 2] = -dt * (az + 2.0 * ki * gz)
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def dfsph_stiffness_from(v, pair_div, vol, rho_n, alpha, wall_d, wall_n, wall_v, dphi, h, dt,
+                         density_mode, k_out):
+    """``dfsph_stiffness`` from a pair sum already made (``vol * pair_div``, the force pass's
+    ``div``): adds the walls, writes ``k``; returns the mean error. No pass over the pairs."""
+    n = v.shape[0]
+    n_walls = wall_d.shape[0]
+    total = 0.0
+    for i in prange(n):
+        dv = vol * pair_div[i]
+        for c in range(n_walls):
+            d = wall_d[c, i]
+            if d < h:
+                s = table_lookup(dphi, d, h)
+                dv += s * ((v[i, 0] - wall_v[c, i, 0]) * wall_n[c, i, 0]
+                           + (v[i, 1] - wall_v[c, i, 1]) * wall_n[c, i, 1]
+                           + (v[i, 2] - wall_v[c, i, 2]) * wall_n[c, i, 2])
+        err, kk = _error_stiffness(dv, rho_n[i], alpha[i], dt, density_mode)
+        k_out[i] = kk
+        total += err
+    return total / max(n, 1)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -118,12 +187,7 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
                 div += s * ((v[i, 0] - wall_v[c, i, 0]) * wall_n[c, i, 0]
                             + (v[i, 1] - wall_v[c, i, 1]) * wall_n[c, i, 1]
                             + (v[i, 2] - wall_v[c, i, 2]) * wall_n[c, i, 2])
-        if density_mode:
-            err = max(rho_n[i] + dt * div - 1.0, 0.0)
-            kk = err * alpha[i] / (dt * dt)
-        else:
-            err = max(div, 0.0)
-            kk = err * alpha[i] / dt
+        err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
         total += err
     return total / max(n, 1)
@@ -164,13 +228,19 @@ def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def kick_drift(x, v, a, dt, kick, drift):
+def kick(v, a, dv, dt):
+    """v += dt a + dv."""
+    for i in prange(v.shape[0]):
+        for d in range(3):
+            v[i, d] += dt * a[i, d] + dv[i, d]
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def drift(x, v, dt):
+    """x += dt v."""
     for i in prange(x.shape[0]):
         for d in range(3):
-            if kick:
-                v[i, d] += dt * a[i, d]
-            if drift:
-                x[i, d] += dt * v[i, d]
+            x[i, d] += dt * v[i, d]
 
 
 class DFSPHSolver:
@@ -200,30 +270,74 @@ class DFSPHSolver:
             self.k_div = np.zeros(n)
             self.p_wall = np.zeros(n)  # pressure of both solves: the walls' reaction
             self.k_warm = np.zeros(n)
+            self.div = np.zeros(n)
+            self.rho2 = np.zeros(n)
+            self.dv_warm = np.zeros((n, 3))
         return self
 
-    def _solve(self, f, dt, density_mode: bool, tol: float, warm=None) -> int:
-        """Iterate one solve; ``warm`` (stiffness per particle) is applied first and counted."""
+    def _apply(self, f, dt):
+        """Apply the stiffness ``k`` to the velocities; count it in ``k_acc``."""
         P, s = self.params, f.state
-        vol = s.mass / P.rest_density
-        kind = KERNEL_NAMES[P.kernel]
-        if warm is not None:
-            dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, warm, f.walls.ds,
-                        f.walls.g, f.dphi, dt)
-            self.k_acc += warm
+        dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass / P.rest_density, P.h,
+                    KERNEL_NAMES[P.kernel], self.k, f.walls.ds, f.walls.g, f.dphi, dt)
+        self.k_acc += self.k  # what was applied (the last, unapplied k is not counted)
+
+    def _stiffness(self, f, dt, density_mode: bool) -> float:
+        """One pass over the pairs: the divergence on the current v, ``k``; the mean error."""
+        P, s = self.params, f.state
+        return dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass / P.rest_density, P.h,
+                               KERNEL_NAMES[P.kernel], self.rho_n, self.alpha, f.walls.ds,
+                               f.walls.g, f.walls.v, f.dphi, dt, density_mode, self.k)
+
+    def _forces(self, f):
+        """Non-pressure accelerations into ``state.a`` (the WCSPH force pass with p = 0); its
+        pair divergence sum into ``f.div``."""
+        P, s = self.params, f.state
+        wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
+                     KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
+                     P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold, f.g,
+                     P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
+        f.wall_hydrostatic(s.a)
+        f.wall_viscosity(s.a)
+
+    def _divergence_solve(self, f, dt, err: float) -> tuple[int, bool]:
+        """Iterate the divergence solve from the stiffness ``k`` and error ``err`` of the
+        step's first pass. The first convergence check is the force pass's divergence (the
+        usual case converges there, and the forces are then done); later checks are
+        stiffness passes. Returns (iterations, whether ``state.a`` holds the forces at the
+        final velocities)."""
+        P, s, t = self.params, f.state, f.timer
+        tol = P.divergence_tolerance / dt
+        it = 0
+        fresh = False
+        while not ((err <= tol and it >= 1) or it >= P.max_iterations):
+            with t("pressure"):
+                self._apply(f, dt)
+            it += 1
+            if it == 1:
+                with t("forces"):
+                    self._forces(f)
+                with t("pressure"):
+                    err = dfsph_stiffness_from(s.v, f.div, s.mass / P.rest_density, self.rho_n,
+                                               self.alpha, f.walls.ds, f.walls.g, f.walls.v,
+                                               f.dphi, P.h, dt, False, self.k)
+                fresh = True
+            else:
+                with t("pressure"):
+                    err = self._stiffness(f, dt, False)
+                fresh = False
+        return it, fresh
+
+    def _density_solve(self, f, dt) -> int:
+        """Iterate the density solve on v* (at least two iterations, as SPlisHSPlasH)."""
+        P = self.params
         it = 0
         while True:
-            err = dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.rho_n,
-                                  self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
-                                  density_mode, self.k)
-            if density_mode:
-                self.last_density_error = err
-            done = err <= tol and it >= (2 if density_mode else 1)
-            if done or it >= P.max_iterations:
+            err = self._stiffness(f, dt, True)
+            self.last_density_error = err
+            if (err <= P.density_tolerance and it >= 2) or it >= P.max_iterations:
                 return it
-            dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, self.k, f.walls.ds,
-                        f.walls.g, f.dphi, dt)
-            self.k_acc += self.k  # what was applied (the last, unapplied k is not counted)
+            self._apply(f, dt)
             it += 1
 
     def advance(self, f, dt: float):
@@ -232,40 +346,40 @@ class DFSPHSolver:
         self.k_acc[:] = 0.0
         kind = KERNEL_NAMES[P.kernel]
         vol = s.mass / P.rest_density
-        warm = None
+        warm = self.k_warm  # in place, no allocation in the step
         if P.warm_start and s.steps > 0:
             # last step's density-solve stiffness, from the state's p and rho (reordered and
             # checkpointed with the particles): k = p rho0 / rho^2, the inverse of the output
-            warm = self.k_warm  # in place, no allocation in the step
             np.multiply(s.rho, s.rho, out=warm)
             np.maximum(warm, 1e-12, out=warm)
             np.divide(s.p, warm, out=warm)
             warm *= WARM_START * P.rest_density
+        else:
+            warm[:] = 0.0
         with t("density"):
-            summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
-                              P.rest_density, f.walls.ds, f.phi, s.rho)
+            dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, f.dens_kind, kind,
+                        P.rest_density, f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho,
+                        self.alpha, self.div, self.dv_warm)
             np.divide(s.rho, P.rest_density, out=self.rho_n)
-            dfsph_alpha(s.x, f.grid.nbr, f.grid.cnt, vol, P.h, kind, f.walls.ds, f.walls.g,
-                        f.dphi, self.alpha)
         with t("pressure"):
-            self.iterations_divergence = self._solve(f, dt, False, P.divergence_tolerance / dt)
-        with t("forces"):
-            wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
-                         kind, VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
-                         P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
-                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a)
-            f.wall_hydrostatic(s.a)
-            f.wall_viscosity(s.a)
+            err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,
+                                       f.walls.g, f.walls.v, f.dphi, P.h, dt, False, self.k)
+        self.iterations_divergence, fresh = self._divergence_solve(f, dt, err)
+        if not fresh:
+            with t("forces"):
+                self._forces(f)
         with t("integration"):
-            kick_drift(s.x, s.v, s.a, dt, True, False)
+            kick(s.v, s.a, self.dv_warm, dt)  # v* = v + dt a, and the warm start's share
         self.k_div[:] = self.k_acc  # the walls' reaction counts both solves
-        self.k_acc[:] = 0.0  # the output pressure is the density solve's (see below)
+        self.k_acc[:] = warm  # the output pressure is the density solve's (see below)
         with t("pressure"):
-            self.iterations_density = self._solve(f, dt, True, P.density_tolerance, warm)
+            self.iterations_density = self._density_solve(f, dt)
         with t("integration"):
-            kick_drift(s.x, s.v, s.a, dt, False, True)
+            drift(s.x, s.v, dt)
         # the pressure the solves applied, for output and the walls' reaction:
         # k = p rho0 / rho^2 for the symmetric form, so p ~ k_acc rho^2 / rho0 (per step)
-        np.multiply(self.k_acc, s.rho * s.rho / P.rest_density, out=s.p)
+        np.multiply(s.rho, s.rho, out=self.rho2)
+        self.rho2 /= P.rest_density
+        np.multiply(self.k_acc, self.rho2, out=s.p)
         self.k_div += self.k_acc
-        np.multiply(self.k_div, s.rho * s.rho / P.rest_density, out=self.p_wall)
+        np.multiply(self.k_div, self.rho2, out=self.p_wall)

@@ -150,8 +150,11 @@ def seed_forces(x, v, rho, p, nbr, cnt, m, h, mu, sigma, thr, eps, g, rho0,
 
 @njit(parallel=True, cache=True, fastmath=True)
 def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma, thr, g, rho0,
-                 wall_d, wall_n, dphi, a):
-    """Symmetric pressure and viscosity accelerations (and optional surface tension) into ``a``."""
+                 wall_d, wall_n, dphi, a, div):
+    """Symmetric pressure and viscosity accelerations (and optional surface tension) into ``a``;
+    into ``div`` the pair sum ``sum_j W'(r)/r (v_i - v_j).(x_i - x_j)`` the viscosity reads
+    anyway (times the particle volume: DFSPH's divergence, so its solver checks convergence in
+    this pass, ``dfsph.py``)."""
     n = x.shape[0]
     n_walls = wall_d.shape[0]
     hs = 0.5 * h
@@ -180,6 +183,7 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
         cy = 0.0
         cz = 0.0
         cl = 0.0
+        dv = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
             rx = xi - x[j, 0]
@@ -200,6 +204,7 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
             dvy = vyi - v[j, 1]
             dvz = vzi - v[j, 2]
             vr = dvx * rx + dvy * ry + dvz * rz
+            dv += gw * vr
             # pressure, then artificial (approaching pairs only) or laminar viscosity
             c = (-m * (pr + p[j] / (rj * rj))
                  + (av * min(vr, 0.0) + lam * vr) / ((r2 + eta2) * (ri + rj)))
@@ -226,6 +231,7 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
         a[i, 0] = ax + g[0]
         a[i, 1] = ay + g[1]
         a[i, 2] = az + g[2]
+        div[i] = dv
 
 
 @njit(cache=True, fastmath=True, inline="always")

@@ -72,7 +72,7 @@ class WCSPHSolver:
             wcsph_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
                          KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
                          P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
-                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a)
+                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
             f.wall_hydrostatic(s.a)
             f.wall_viscosity(s.a)
         f.integrate(dt)
@@ -121,6 +121,7 @@ class FluidSolver:
                     and params.alpha > 0 else np.zeros(1))
         self.pressure = SOLVERS[params.preset]()(params)
         self.dv = np.zeros_like(state.x)
+        self.div = np.zeros(state.n)  # the force pass's pair divergence sum (wcsph_forces)
         self.v_walls = np.zeros_like(state.x)  # velocities the walls' viscosity read this step
         self.a_prev = state.a.copy()
         self._s3 = np.empty_like(state.x)

@@ -197,22 +197,44 @@ def _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, m0, m1, m2, p0, p1, 
     out_v[i, 2] = lin_vel[2] + ang_vel[0] * s1 - ang_vel[1] * s0
 
 
+CELL_NEAR = 0  # ``cell_flags``: the general lookup (8 tangent planes, tricubic ds)
+CELL_PLANAR = 1  # on one flat face: one node's plane answers everything
+CELL_FAR = 2  # every point of the cell is beyond the lookup's band
+
+
 @njit(parallel=True, cache=True)
-def planar_cells(dist, sdist, normal, cell, band, out):
-    """``out[i, j, k] = 1`` where the cell with lower corner (i, j, k) lies on one flat face:
-    the 64 nodes of its tricubic stencil (i-1..i+2 per axis, inside the grid) share one tangent
-    plane (normal, and offset ``d - n.x`` to 1e-9 cell) and carry ``sdist == dist``. There both
-    the tricubic ``ds`` and the smallest tangent plane are that plane's distance, so the lookup
-    reads one node instead of 8 planes and 64 stencil values (``lookup_grid``). Cells whose
-    first node is beyond ``band`` are left 0 (the lookup skips them before)."""
+def cell_flags(dist, sdist, normal, cell, band, far, out):
+    """What the lookup needs in the cell with lower corner (i, j, k), into ``out`` (uint8):
+
+    - ``CELL_FAR`` where its 8 corners read at least ``far`` (the caller passes the lookup's
+      band plus half a cell diagonal; values at the grid's clamp are lower bounds): the
+      distance is 1-Lipschitz, so the whole cell is beyond the band, as most of a tank's water
+      is (peer dam break: 70% of the particles); the lookup is then one byte;
+    - ``CELL_PLANAR`` where the 64 nodes of its tricubic stencil (i-1..i+2 per axis, inside
+      the grid) share one tangent plane (normal, and offset ``d - n.x`` to 1e-9 cell) and carry
+      ``sdist == dist``: both the tricubic ``ds`` and the smallest tangent plane are then that
+      plane's distance, so the lookup reads one node instead of 8 planes and 64 values;
+    - ``CELL_NEAR`` elsewhere.
+    Derived from the grid at load (not cached: 0.3 s for the 8M-node peer tank)."""
     nx, ny, nz = dist.shape
     tol = 1e-9 * cell
-    out[:] = 0
-    for i in prange(1, nx - 2):
-        for j in range(1, ny - 2):
-            for k in range(1, nz - 2):
+    for i in prange(nx):
+        for j in range(ny):
+            for k in range(nz):
                 d0 = dist[i, j, k]
-                if d0 >= band or sdist[i, j, k] != d0:
+                out[i, j, k] = CELL_NEAR
+                if i > nx - 2 or j > ny - 2 or k > nz - 2:
+                    continue  # no cell starts on the far border (the lookup clamps to n - 2)
+                m8 = d0
+                for a in range(2):
+                    for b in range(2):
+                        for e in range(2):
+                            m8 = min(m8, dist[i + a, j + b, k + e])
+                if m8 >= far:
+                    out[i, j, k] = CELL_FAR
+                    continue
+                if (d0 >= band or sdist[i, j, k] != d0 or i < 1 or j < 1 or k < 1
+                        or i > nx - 3 or j > ny - 3 or k > nz - 3):
                     continue
                 n0 = normal[i, j, k, 0]
                 n1 = normal[i, j, k, 1]
@@ -223,31 +245,29 @@ def planar_cells(dist, sdist, normal, cell, band, out):
                         for e in range(-1, 3):
                             dk = dist[i + a, j + b, k + e]
                             ok = ok and sdist[i + a, j + b, k + e] == dk \
-                                and abs(normal[i + a, j + b, k + e, 0] - n0) <= 1e-9 \
-                                and abs(normal[i + a, j + b, k + e, 1] - n1) <= 1e-9 \
-                                and abs(normal[i + a, j + b, k + e, 2] - n2) <= 1e-9 \
+                                and abs(normal[i + a, j + b, k + e, 0] - n0) <= 1e-6 \
+                                and abs(normal[i + a, j + b, k + e, 1] - n1) <= 1e-6 \
+                                and abs(normal[i + a, j + b, k + e, 2] - n2) <= 1e-6 \
                                 and abs(dk - d0 - cell * (n0 * a + n1 * b + n2 * e)) <= tol
                         if not ok:
                             break
                     if not ok:
                         break
                 if ok:
-                    out[i, j, k] = 1
+                    out[i, j, k] = CELL_PLANAR
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist, normal, planar,
-                band, far, smooth, radius, out_d, out_ds, out_n, out_g, out_v, cand):
+def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist, normal, flags,
+                band, smooth, radius, out_d, out_ds, out_n, out_g, out_v, cand):
     """Cached-mode wall query of one collider for every particle.
 
     Broad phase: a particle outside the world AABB [lo, hi] (already widened by the margin)
     gets ``FAR``. Otherwise ``x`` goes into the body frame (``rot`` is body-to-world), the grid
     (origin, cell size, node arrays ``dist`` (nx, ny, nz) and ``normal`` (nx, ny, nz, 3)) is
-    looked up: a particle whose cell's first node reads at least ``far`` (a distance that
-    puts every point of the cell beyond ``band``: the grid's clamp, when it exceeds ``band`` by a
-    cell diagonal) is far from the body after one load, as most of a tank's water is; one in a
-    ``planar`` cell (``planar_cells``: on one flat face) reads its distance, ``ds`` and both
-    normals from one node's plane; else the distance as the smallest tangent plane of the cell's 8 nodes (see below);
+    looked up: the cell's ``flags`` (``cell_flags``) send a particle far from the body on after
+    one byte, and one in a cell on one flat face reads its distance, ``ds`` and both normals
+    from one node's plane; else the distance as the smallest tangent plane of the cell's 8 nodes (see below);
     the SPH distance ``ds`` and its gradient ``g`` either from ``sdist`` directly by tricubic
     interpolation (``smooth``: a volume-mapped collider, whose ``sdist`` is smooth) or as that
     distance plus the trilinear correction ``sdist - dist`` (meshes). The contact normal ``n``
@@ -283,9 +303,10 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
         i0, f0 = _locate(g0, nx)
         i1, f1 = _locate(g1, ny)
         i2, f2 = _locate(g2, nz)
-        if dist[i0, i1, i2] >= far:
+        flag = flags[i0, i1, i2]
+        if flag == CELL_FAR:
             continue
-        if planar[i0, i1, i2]:  # one flat face: d = ds = its plane, n = g = its normal
+        if flag == CELL_PLANAR:  # one flat face: d = ds = its plane, n = g = its normal
             _, m0, m1, m2, dd = _node_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, 0, 0, 0)
             if dd >= band:
                 continue

@@ -45,7 +45,7 @@ def test_pairwise_forces_conserve_momentum(preset, visc):
     else:
         wcsph_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
                      KERNEL_NAMES[P.kernel], VISC_MODEL[visc], 0.1, P.c0, 1e-3, 0.0, 7.0,
-                     g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, a)
+                     g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, a, np.empty(s.n))
     total = (s.mass * a).sum(axis=0)
     scale = np.abs(s.mass * a).sum()
     assert scale > 0
