@@ -42,9 +42,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .density import density_w
 from .forces import VISC_MODEL, wcsph_forces
-from .kernels import KERNEL_NAMES, accurate_dwdr, table_lookup
+from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_lookup
 
 
 # The warm start applies this share of the last step's stiffness: measured on the peer dam
@@ -53,7 +52,7 @@ from .kernels import KERNEL_NAMES, accurate_dwdr, table_lookup
 WARM_START = 0.8
 
 # PAIR_LOOPS: the pair loops below carry no branch (the self pair's r = 0 gives zero through
-# ``r + tiny`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
+# ``kernels.pair_r`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -67,15 +66,15 @@ def _error_stiffness(div, rho_n, alpha, dt, density_mode):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_begin(x, v, nbr, cnt, m, vol, h, dens_kind, kind, rho0, wall_d, wall_n, phi, dphi,
-                k_warm, dt, rho, alpha, div, dv_warm):
+def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi, k_warm, dt,
+                rho, alpha, div, dv_warm):
     """The step's first pass over the pairs, at x_t and v_t: density (with self and walls),
     ``alpha = 1 / D`` (module doc), the pairs' part of the divergence ``div`` (the walls' is
     added by ``dfsph_stiffness_from``) and the warm start's velocity change
     ``dv_warm = -dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]`` for ``k = k_warm``
     (zeros: none). Writes rho, alpha, div, dv_warm."""
     n_walls = wall_d.shape[0]
-    tiny = 1e-9 * h  # r + tiny: the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
+    tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
     for i in prange(x.shape[0]):
         ki = k_warm[i]
         w = 0.0
@@ -92,10 +91,9 @@ def dfsph_begin(x, v, nbr, cnt, m, vol, h, dens_kind, kind, rho0, wall_d, wall_n
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
-            r2 = rx * rx + ry * ry + rz * rz
-            w += density_w(dens_kind, r2, h)
-            r = math.sqrt(r2)
-            gw = vol * accurate_dwdr(kind, r, h) / (r + tiny)
+            r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
+            w += accurate_w(kind, r, h)  # one sqrt for W and W' (density_w takes its own)
+            gw = vol * accurate_dwdr(kind, r, h) * inv
             gx = gw * rx
             gy = gw * ry
             gz = gw * rz
@@ -167,7 +165,7 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
     """
     n = x.shape[0]
     n_walls = wall_d.shape[0]
-    tiny = 1e-9 * h
+    tiny2 = (1e-9 * h) ** 2
     total = 0.0
     for i in prange(n):
         div = 0.0
@@ -176,8 +174,8 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
-            r = math.sqrt(rx * rx + ry * ry + rz * rz)
-            gw = vol * accurate_dwdr(kind, r, h) / (r + tiny)
+            r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
+            gw = vol * accurate_dwdr(kind, r, h) * inv
             div += gw * ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
                          + (v[i, 2] - v[j, 2]) * rz)
         for c in range(n_walls):
@@ -197,7 +195,7 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
 def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
     """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]."""
     n_walls = wall_d.shape[0]
-    tiny = 1e-9 * h
+    tiny2 = (1e-9 * h) ** 2
     for i in prange(x.shape[0]):
         ki = k_in[i]
         ax = 0.0
@@ -208,8 +206,8 @@ def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
-            r = math.sqrt(rx * rx + ry * ry + rz * rz)
-            gw = (ki + k_in[j]) * vol * accurate_dwdr(kind, r, h) / (r + tiny)
+            r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
+            gw = (ki + k_in[j]) * vol * accurate_dwdr(kind, r, h) * inv
             ax += gw * rx
             ay += gw * ry
             az += gw * rz
@@ -363,9 +361,9 @@ class DFSPHSolver:
         else:
             warm[:] = 0.0
         with t("density"):
-            dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, f.dens_kind, kind,
-                        P.rest_density, f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho,
-                        self.alpha, self.div, self.dv_warm)
+            dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density,
+                        f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha,
+                        self.div, self.dv_warm)
             np.divide(s.rho, P.rest_density, out=self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,

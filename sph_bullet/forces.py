@@ -52,7 +52,7 @@ import math
 
 from numba import njit, prange
 
-from .kernels import (accurate_dwdr, poly6, poly6_grad_factor, poly6_lap, spiky_dwdr,
+from .kernels import (accurate_dwdr, pair_r, poly6, poly6_grad_factor, poly6_lap, spiky_dwdr,
                       table_lookup, viscosity_lap)
 
 VISC_KELAGER = 0
@@ -160,7 +160,7 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
     hs = 0.5 * h
     eta2 = 0.01 * hs * hs
     do_st = sigma > 0.0
-    tiny = 1e-9 * h  # r + tiny: the self pair (r = 0, dW/dr = 0) adds nothing, no branch
+    tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0, dW/dr = 0) adds nothing, no branch
     # the viscosity models as loop constants, so the pair loop is branch-free and vectorises
     # (measured at 97k particles, 2 threads: 0.076 us per particle-step against 0.103 with
     # the branches, results equal to round-off)
@@ -197,8 +197,8 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
                 cy += gf * ry
                 cz += gf * rz
                 cl += vj * poly6_lap(r2, h)
-            r = math.sqrt(r2)
-            gw = accurate_dwdr(kind, r, h) / (r + tiny)  # grad W = gw * r_vec
+            r, inv = pair_r(r2, tiny2)
+            gw = accurate_dwdr(kind, r, h) * inv  # grad W = gw * r_vec
             rj = rho[j]
             dvx = vxi - v[j, 0]
             dvy = vyi - v[j, 1]
