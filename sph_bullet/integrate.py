@@ -81,10 +81,8 @@ def scan_state(x, v, rho, lo, hi):
             outside = outside or x[i, d] < lo[d] or x[i, d] > hi[d]
             s += v[i, d] * v[i, d]
         out += 1 if outside else 0
-        if not ok:
-            bad = min(bad, i)
-        elif s > v2:
-            v2 = s
+        bad = min(bad, n if ok else i)  # unconditional reductions: prange recognises them
+        v2 = max(v2, s if ok else 0.0)
     return out, (bad if bad < n else -1), v2
 
 

@@ -181,3 +181,84 @@ def test_surface_tension_and_xsph_switch_off():
     seed_forces(*args, 0.0728, 7.0, 0.5, g, P.rest_density, f.walls.d, f.walls.n, f.dphi, a2,
                 dv)
     assert np.any(a1 != a2) and np.any(dv != 0.0)
+
+
+def test_dfsph_fused_first_pass_equals_the_separate_sums():
+    """dfsph_begin (density, alpha, the pairs' divergence and the warm start's velocity change
+    in one pass) against the separate kernels and the alpha formula, with walls, after a few
+    steps so that v and p are not trivial; and the force pass's divergence against the
+    stiffness pass's."""
+    from sph_bullet.density import summation_density
+    from sph_bullet.dfsph import dfsph_apply, dfsph_begin, dfsph_stiffness, dfsph_stiffness_from
+    from sph_bullet.validate import _tank_sim
+    sim = _tank_sim("dfsph", 0.0125, (0.1, 0.1), 0.06, 0.1)
+    for _ in range(5):
+        sim.step()
+    f, s, P = sim.fluid, sim.state, sim.params
+    sim.colliders.query(s.x, sim.walls)
+    f.neighbors()
+    w, n = f.walls, s.n
+    vol, kind = s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
+    k_warm = np.random.default_rng(0).uniform(0, 50.0, n)
+    rho, alpha, div, dvw = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3))
+    dt = 1e-3
+    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
+                w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw)
+    rho_ref = np.zeros(n)
+    summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
+                      w.ds, f.phi, rho_ref)
+    assert np.abs(rho - rho_ref).max() < 1e-9 * P.rest_density
+    # divergence: with alpha = 1 and dt = 1 the divergence-mode stiffness is max(div, 0)
+    ones, k_ref, k_new, k_forces = np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, ones, ones, w.ds, w.g,
+                    w.v, f.dphi, 1.0, False, k_ref)
+    dfsph_stiffness_from(s.v, div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
+                         k_new)
+    f.pressure._forces(f)
+    dfsph_stiffness_from(s.v, f.div, vol, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
+                         k_forces)
+    scale = np.abs(k_ref).max()
+    assert scale > 0
+    assert np.abs(k_new - k_ref).max() < 1e-9 * scale
+    assert np.abs(k_forces - k_ref).max() < 1e-9 * scale
+    # the warm start's velocity change is what applying k_warm does to v
+    v1 = s.v.copy()
+    dfsph_apply(s.x, v1, f.grid.nbr, f.grid.cnt, vol, P.h, kind, k_warm, w.ds, w.g, f.dphi, dt)
+    assert np.abs((v1 - s.v) - dvw).max() < 1e-9 * np.abs(dvw).max()
+    # alpha = 1 / D, D = (S + 2G).(S + G) + sum_j |V grad W_ij|^2, for a few particles
+    from sph_bullet.kernels import accurate_dwdr, table_lookup
+    for i in np.linspace(0, n - 1, 40).astype(int):
+        js = f.grid.nbr[i, :f.grid.cnt[i]]
+        rv = s.x[i] - s.x[js]
+        r = np.linalg.norm(rv, axis=1)
+        gw = np.array([vol * accurate_dwdr(kind, q, P.h) / q if q > 0 else 0.0 for q in r])
+        grads = gw[:, None] * rv
+        S = grads.sum(0)
+        G = sum(table_lookup(f.dphi, w.ds[c, i], P.h) * w.g[c, i]
+                for c in range(w.ds.shape[0]) if w.ds[c, i] < P.h)
+        D = (S + 2 * G) @ (S + G) + (grads ** 2).sum()
+        assert alpha[i] == pytest.approx(1.0 / D, rel=1e-9)
+    sim.close()
+
+
+def test_scan_state_matches_numpy():
+    """The run guard's one-pass scan (escapes, first non-finite particle, largest |v|^2) against
+    numpy, on 200k particles with NaNs and infs planted (both threads reduce)."""
+    from sph_bullet.integrate import scan_state
+    rng = np.random.default_rng(1)
+    n = 200_000
+    x = rng.uniform(-1.2, 1.2, (n, 3))
+    v = rng.normal(0, 1, (n, 3))
+    rho = np.full(n, 1000.0)
+    lo, hi = np.full(3, -1.0), np.full(3, 1.0)
+    out, bad, v2 = scan_state(x, v, rho, lo, hi)
+    assert out == int(np.any((x < lo) | (x > hi), axis=1).sum())
+    assert bad == -1
+    assert v2 == pytest.approx(float(np.einsum("ij,ij->i", v, v).max()), rel=1e-12)
+    v[150_000, 1] = np.nan
+    rho[120_000] = np.inf
+    x[170_000, 2] = np.nan
+    out, bad, v2 = scan_state(x, v, rho, lo, hi)
+    assert bad == 120_000
+    ok = np.isfinite(v).all(1) & np.isfinite(x).all(1) & np.isfinite(rho)
+    assert v2 == pytest.approx(float(np.einsum("ij,ij->i", v[ok], v[ok]).max()), rel=1e-12)

@@ -152,3 +152,44 @@ def test_contact_pushes_a_particle_out_of_both_faces_of_an_edge(tank):
     # the approach along the push is gone (a single normal: what remains into the floor is
     # taken out by the next step's contact)
     assert (np.einsum("ij,ij->i", v, w.n[0]) >= -1e-12).all()
+
+
+@pytest.mark.parametrize("urdf", ["box_tank.urdf", "pool.urdf"])
+def test_cell_flags_shortcuts_give_the_general_lookup(urdf):
+    """Far cells (one byte) and planar cells (one node's plane) answer as the 8-plane,
+    tricubic lookup does: the same distances, normals, SPH distances and gradients (to the
+    float32 grid's round-off), for particles scattered through the tank and near its walls."""
+    import pybullet as pb
+
+    from sph_bullet.colliders import ColliderSet
+    from sph_bullet.walls import CELL_FAR, CELL_NEAR, CELL_PLANAR, WallData
+    client = pb.connect(pb.DIRECT)
+    try:
+        sp = 0.02
+        cs = ColliderSet(client, sp / 2, 2 * sp, contact=sp / 4)
+        c = cs.load(f"urdf/{urdf}", scale=0.5 if urdf == "box_tank.urdf" else 1.0)
+        flags = c.flags.copy()
+        assert (flags == CELL_FAR).any()
+        assert (flags == CELL_PLANAR).any() or not c.volume_mapped
+        lo, hi = c.aabb_local
+        rng = np.random.default_rng(3)
+        x = c.pos + rng.uniform(lo, hi, size=(20000, 3)) @ c.rot.T
+        fast, slow = WallData(1, len(x)), WallData(1, len(x))
+        cs.query(x, fast)
+        c.flags = np.full_like(flags, CELL_NEAR)
+        cs.query(x, slow)
+        c.flags = flags
+        # only the far shortcut may drop an answer, and only at the band's edge, where the
+        # wall terms vanish (W and W' are zero at h) and no contact acts
+        dropped = (fast.d[0] >= 1e29) != (slow.d[0] >= 1e29)
+        assert (fast.d[0][dropped] >= 1e29).all()
+        assert (slow.d[0][dropped] > 0.9 * cs.support).all()
+        assert (slow.ds[0][dropped] > 0.9 * cs.support).all()
+        near = (fast.d[0] < 1e29) & (slow.d[0] < 1e29)
+        assert near.sum() > 1000
+        for a, b in ((fast.d, slow.d), (fast.ds, slow.ds)):
+            assert np.abs(a[0][near] - b[0][near]).max() < 1e-6
+        for a, b in ((fast.n, slow.n), (fast.g, slow.g)):
+            assert np.abs(a[0][near] - b[0][near]).max() < 1e-4
+    finally:
+        pb.disconnect(client)
