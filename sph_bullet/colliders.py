@@ -42,7 +42,7 @@ from .params import ConfigError
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
                     cell_flags, sph_distance)
 
-GRID_VERSION = 6  # bump when the cached grid contents change
+GRID_VERSION = 7  # bump when the cached grid contents change (7: float64 sdist again)
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
 
@@ -317,14 +317,14 @@ class ColliderSet:
         dist, normal = self._sample_grid(c, llo, cell, dims, band)
         c.dist, c.normal = dist, normal
         c.sdist = self._sph_distance(c, dist, normal)
-        self._ready(c)
-        try:
+        try:  # the float64 grid: the cell flags compare sdist with dist exactly
             os.makedirs(CACHE_DIR, exist_ok=True)
             tmp = path + f".{os.getpid()}.tmp.npz"
             np.savez_compressed(tmp, dist=dist, sdist=c.sdist, normal=normal)
             os.replace(tmp, path)
         except OSError:
             pass  # a read-only cache only costs the rebuild next time
+        self._ready(c)
 
     def _ready(self, c: Collider):
         """The grid as the lookup reads it: float32 node arrays (half the memory traffic of a

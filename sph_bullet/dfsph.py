@@ -132,23 +132,29 @@ def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi
         dv_warm[i, 2] = -dt * (az + 2.0 * ki * gz)
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i):
+    """The walls' part of particle i's divergence, ``sum_c Phi'(d) (v_i - v_wall).g``."""
+    div = 0.0
+    for c in range(wall_d.shape[0]):
+        d = wall_d[c, i]
+        if d < h:
+            s = table_lookup(dphi, d, h)
+            div += s * ((v[i, 0] - wall_v[c, i, 0]) * wall_n[c, i, 0]
+                        + (v[i, 1] - wall_v[c, i, 1]) * wall_n[c, i, 1]
+                        + (v[i, 2] - wall_v[c, i, 2]) * wall_n[c, i, 2])
+    return div
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_stiffness_from(v, pair_div, vol, rho_n, alpha, wall_d, wall_n, wall_v, dphi, h, dt,
                          density_mode, k_out):
     """``dfsph_stiffness`` from a pair sum already made (``vol * pair_div``, the force pass's
     ``div``): adds the walls, writes ``k``; returns the mean error. No pass over the pairs."""
     n = v.shape[0]
-    n_walls = wall_d.shape[0]
     total = 0.0
     for i in prange(n):
-        dv = vol * pair_div[i]
-        for c in range(n_walls):
-            d = wall_d[c, i]
-            if d < h:
-                s = table_lookup(dphi, d, h)
-                dv += s * ((v[i, 0] - wall_v[c, i, 0]) * wall_n[c, i, 0]
-                           + (v[i, 1] - wall_v[c, i, 1]) * wall_n[c, i, 1]
-                           + (v[i, 2] - wall_v[c, i, 2]) * wall_n[c, i, 2])
+        dv = vol * pair_div[i] + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
         err, kk = _error_stiffness(dv, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
         total += err
@@ -164,7 +170,6 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
     else:         err = div (clamped >= 0),          k = err alpha / dt.
     """
     n = x.shape[0]
-    n_walls = wall_d.shape[0]
     tiny2 = (1e-9 * h) ** 2
     total = 0.0
     for i in prange(n):
@@ -178,13 +183,7 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
             gw = vol * accurate_dwdr(kind, r, h) * inv
             div += gw * ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
                          + (v[i, 2] - v[j, 2]) * rz)
-        for c in range(n_walls):
-            d = wall_d[c, i]
-            if d < h:
-                s = table_lookup(dphi, d, h)
-                div += s * ((v[i, 0] - wall_v[c, i, 0]) * wall_n[c, i, 0]
-                            + (v[i, 1] - wall_v[c, i, 1]) * wall_n[c, i, 1]
-                            + (v[i, 2] - wall_v[c, i, 2]) * wall_n[c, i, 2])
+        div += _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
         err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
         total += err

@@ -169,6 +169,9 @@ def test_cell_flags_shortcuts_give_the_general_lookup(urdf):
         cs = ColliderSet(client, sp / 2, 2 * sp, contact=sp / 4)
         c = cs.load(f"urdf/{urdf}", scale=0.5 if urdf == "box_tank.urdf" else 1.0)
         flags = c.flags.copy()
+        again = ColliderSet(client, sp / 2, 2 * sp, contact=sp / 4).load(
+            f"urdf/{urdf}", scale=0.5 if urdf == "box_tank.urdf" else 1.0)
+        assert np.array_equal(again.flags, flags)  # the cached grid gives the same flags
         assert (flags == CELL_FAR).any()
         assert (flags == CELL_PLANAR).any() or not c.volume_mapped
         lo, hi = c.aabb_local
