@@ -475,9 +475,8 @@ class ColliderSet:
                 with numba.parallel_chunksize(LOOKUP_CHUNK):
                     lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
                                 c.dist, c.sdist, c.normal, c.flags, min(c.band, self.support),
-                                c.volume_mapped,
-                                self.contact_distance(c), walls.d[ci], walls.ds[ci], walls.n[ci],
-                                walls.g[ci], walls.v[ci], self._cand)
+                                c.volume_mapped, self.contact_distance(c), walls.d[ci],
+                                walls.ds[ci], walls.n[ci], walls.g[ci], walls.v[ci], self._cand)
                 total += int(self._cand[0])
             else:
                 total += self._query_direct(ci, c, x, walls, lo, hi)

@@ -32,8 +32,11 @@ Fused passes (positions are fixed until the drift, so every pair sum of a step s
 ``dfsph_begin`` gives density, alpha, the divergence on v_t and the warm start's velocity
 change (which depends on x and k only, so it is added at the kick) in one pass over the pairs;
 the force pass returns the divergence its viscosity reads anyway, so the divergence solve's
-first convergence check costs no pass of its own. A step that converges at the minimum
-iterations makes 8 pair passes instead of 12 (peer dam break, 125k particles: see the README).
+first convergence check costs no pass of its own; and the density solve's minimum second
+iteration needs no check after it when the one before met the tolerance. A step that converges
+at the minimum iterations makes 7 pair passes instead of 12 (the first pass, one divergence
+apply, the force pass, two density stiffness passes and two applies; peer dam break, 125k
+particles: see the README).
 """
 from __future__ import annotations
 

@@ -209,10 +209,10 @@ def cell_flags(dist, sdist, normal, cell, band, far, out):
     - ``CELL_FAR`` where its 8 corners read at least ``far`` (the caller passes the lookup's
       band plus half a cell diagonal; values at the grid's clamp are lower bounds): the
       distance is 1-Lipschitz, so the whole cell is beyond the band, as most of a tank's water
-      is (peer dam break: 70% of the particles); the lookup is then one byte;
+      is (peer dam break: 69% of the particles); the lookup is then one byte;
     - ``CELL_PLANAR`` where the 64 nodes of its tricubic stencil (i-1..i+2 per axis, inside
-      the grid) share one tangent plane (normal, and offset ``d - n.x`` to 1e-9 cell) and carry
-      ``sdist == dist``: both the tricubic ``ds`` and the smallest tangent plane are then that
+      the grid) share one tangent plane (normals to 1e-6, distances on the plane to 1e-9
+      cell) and carry ``sdist == dist``: both the tricubic ``ds`` and the smallest tangent plane are then that
       plane's distance, so the lookup reads one node instead of 8 planes and 64 values;
     - ``CELL_NEAR`` elsewhere.
     Derived from the grid at load (not cached: 0.3 s for the 8M-node peer tank)."""
@@ -267,7 +267,8 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
     (origin, cell size, node arrays ``dist`` (nx, ny, nz) and ``normal`` (nx, ny, nz, 3)) is
     looked up: the cell's ``flags`` (``cell_flags``) send a particle far from the body on after
     one byte, and one in a cell on one flat face reads its distance, ``ds`` and both normals
-    from one node's plane; else the distance as the smallest tangent plane of the cell's 8 nodes (see below);
+    from one node's plane; elsewhere the distance is the smallest tangent plane of the cell's 8
+    nodes (see below);
     the SPH distance ``ds`` and its gradient ``g`` either from ``sdist`` directly by tricubic
     interpolation (``smooth``: a volume-mapped collider, whose ``sdist`` is smooth) or as that
     distance plus the trilinear correction ``sdist - dist`` (meshes). The contact normal ``n``
