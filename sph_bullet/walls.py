@@ -172,14 +172,14 @@ def _other_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, a0, a1, a2, b0, b1,
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, m0, m1, m2, p0, p1, p2, out_d, out_ds,
-              out_n, out_g, out_v):
+def _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, ds, m0, m1, m2, p0, p1, p2, out_d,
+              out_ds, out_n, out_g, out_v):
     """Particle i's answer, body frame to world: contact distance ``dc`` and normal ``m``,
-    ``ds = dc`` (the caller overwrites it off flat faces), gradient ``p`` of ds, and the body's
-    velocity at the closest surface point, ``dd`` along the normal from the particle (``r`` is
-    the particle relative to the body's origin, world axes)."""
+    SPH distance ``ds`` and its gradient ``p``, and the body's velocity at the closest surface
+    point, ``dd`` along the normal from the particle (``r`` is the particle relative to the
+    body's origin, world axes)."""
     out_d[i] = dc
-    out_ds[i] = dc
+    out_ds[i] = ds
     w0 = rot[0, 0] * m0 + rot[0, 1] * m1 + rot[0, 2] * m2
     w1 = rot[1, 0] * m0 + rot[1, 1] * m1 + rot[1, 2] * m2
     w2 = rot[2, 0] * m0 + rot[2, 1] * m1 + rot[2, 2] * m2
@@ -212,8 +212,9 @@ def cell_flags(dist, sdist, normal, cell, band, far, out):
       is (peer dam break: 69% of the particles); the lookup is then one byte;
     - ``CELL_PLANAR`` where the 64 nodes of its tricubic stencil (i-1..i+2 per axis, inside
       the grid) share one tangent plane (normals to 1e-6, distances on the plane to 1e-9
-      cell) and carry ``sdist == dist``: both the tricubic ``ds`` and the smallest tangent plane are then that
-      plane's distance, so the lookup reads one node instead of 8 planes and 64 values;
+      cell) and carry ``sdist == dist``: both the tricubic ``ds`` and the smallest tangent
+      plane are then that plane's distance, so the lookup reads one node instead of 8 planes
+      and 64 values;
     - ``CELL_NEAR`` elsewhere.
     Derived from the grid at load (not cached: 0.3 s for the 8M-node peer tank)."""
     nx, ny, nz = dist.shape
@@ -311,7 +312,7 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
             _, m0, m1, m2, dd = _node_plane(dist, normal, i0, i1, i2, f0, f1, f2, cell, 0, 0, 0)
             if dd >= band:
                 continue
-            _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dd, m0, m1, m2, m0, m1, m2,
+            _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dd, dd, m0, m1, m2, m0, m1, m2,
                       out_d, out_ds, out_n, out_g, out_v)
             continue
         # distance: the smallest of the 8 corner nodes' tangent planes, d_k + n_k.(x - x_k),
@@ -423,10 +424,9 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
                         m1 = e1 / push
                         m2 = e2 / push
                         dc = radius - push
-        _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, m0, m1, m2,
+        _wall_out(i, rot, r0, r1, r2, lin_vel, ang_vel, dd, dc, ds, m0, m1, m2,
                   p0 + q0 / cell, p1 + q1 / cell, p2 + q2 / cell, out_d, out_ds, out_n, out_g,
                   out_v)
-        out_ds[i] = ds
     cand[0] = count
 
 

@@ -18,11 +18,11 @@ def test_reference_data_is_the_experiment():
 
 @pytest.mark.parametrize("preset,tol_p,tol_rho", [
     # measured 2026-12-13 at 12.5 mm (4,800 particles): wcsph bottom pressure +0.14%, mean
-    # density error 0.25% (11 s); dfsph -0.75%, 0.097% (3 s; -1.5% cold, -0.5% cold with alpha 0.1: its
-    # artificial viscosity, between approaching particles only, carries a little of the weight).
-    # Before the ghost-lattice volume
-    # maps and the contacts at 0.5 r: wcsph -1.9%, 0.24%; dfsph +2.0%, 0.38% (its water at rest
-    # sank into the tank's edges and sat on the contacts compressed)
+    # density error 0.25% (11 s); dfsph -0.75%, 0.097% (3 s; -1.5% cold, -0.5% cold with alpha
+    # 0.1: its artificial viscosity, between approaching particles only, carries a little of
+    # the weight). Before the ghost-lattice volume maps and the contacts at 0.5 r: wcsph -1.9%,
+    # 0.24%; dfsph +2.0%, 0.38% (its water at rest sank into the tank's edges and sat on the
+    # contacts compressed)
     ("wcsph", 0.02, 0.01),
     ("dfsph", 0.02, 0.002)])
 def test_hydrostatic(preset, tol_p, tol_rho):
