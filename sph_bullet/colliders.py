@@ -42,7 +42,7 @@ from .params import ConfigError
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
                     cell_flags, sph_distance)
 
-GRID_VERSION = 7  # bump when the cached grid contents change (7: float64 sdist again)
+GRID_VERSION = 8  # bump when the cached grid contents change (8: meshes signed by pseudo-normal)
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
 
@@ -393,13 +393,19 @@ class ColliderSet:
         fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
         ours = np.empty(len(points))
         front = np.zeros(len(points), np.int64)
-        mesh_sides(np.ascontiguousarray(points), tris, fn, 1e-6 + 1e-3 * cell, ours, front)
+        pseudo = np.empty((len(points), 3))
+        tol = 1e-6 + 1e-3 * cell
+        mesh_sides(np.ascontiguousarray(points), tris, fn, tol, ours, front, pseudo)
         close = d < 0.5 * self.support
         if not close.any() or np.median(np.abs(ours[close] - d[close])) > 0.1 * cell:
             return
         behind = (front == 0) & (ours > 1e-9)
         d[behind] = -ours[behind]
         nrm[behind] = -nrm[behind]
+        # a node on the surface: PyBullet's normal may point either way (measured: down on the
+        # pool's step floor, which bent the interpolated distance below it positive)
+        on = ours <= tol
+        nrm[on] = pseudo[on]
 
     def _mesh_triangles(self, c: Collider):
         """The triangles (T, 3, 3) of a static collider made only of OBJ meshes, in its body

@@ -682,28 +682,66 @@ def _closest_on_triangle(p, a, b, c):
     return a + ab * (vb * denom) + ac * (vc * denom)
 
 
+@njit(cache=True, inline="always")
+def _seg_dist2(q, a, b):
+    ab = b - a
+    t = min(1.0, max(0.0, _dot(q - a, ab) / max(_dot(ab, ab), 1e-300)))
+    e = q - (a + t * ab)
+    return _dot(e, e)
+
+
+@njit(cache=True)
+def _incident_angle(q, a, b, c, tol):
+    """The angle triangle (a, b, c) spans around its point ``q``: its interior angle when ``q``
+    is one of its vertices, pi on an edge, 2 pi inside (the weights of the angle-weighted
+    pseudo-normal)."""
+    t2 = tol * tol
+    for v, u, w in ((a, b, c), (b, c, a), (c, a, b)):
+        e = q - v
+        if _dot(e, e) <= t2:
+            x, y = u - v, w - v
+            cosang = _dot(x, y) / max(math.sqrt(_dot(x, x) * _dot(y, y)), 1e-300)
+            return math.acos(min(1.0, max(-1.0, cosang)))
+    if _seg_dist2(q, a, b) <= t2 or _seg_dist2(q, b, c) <= t2 or _seg_dist2(q, c, a) <= t2:
+        return math.pi
+    return 2.0 * math.pi
+
+
 @njit(parallel=True, cache=True)
-def mesh_sides(points, tris, normals, tol, dist, front):
-    """For each point: ``dist``, the distance to the nearest triangle of ``tris`` (T, 3, 3), and
-    ``front`` = 1 when it lies on the side its normal (``normals`` (T, 3), from the winding)
-    points to, else 0. Where several triangles are within ``tol`` of the nearest (an edge or
-    a vertex), the point is in front when it is in front of any of them, so the concave edges
-    of a basin (in front of both faces) and its convex noses (in front of either) read as the
-    open side and only a point behind every nearby face reads as behind the surface."""
+def mesh_sides(points, tris, normals, tol, dist, front, pseudo):
+    """For each point: ``dist``, the distance to the nearest triangle of ``tris`` (T, 3, 3),
+    ``front`` = 1 when it lies on the side the mesh's normals (``normals`` (T, 3), from the
+    winding) point to, else 0, and ``pseudo`` (N, 3), the unit pseudo-normal there (the
+    outward normal of a point on the surface, where the direction to it is undefined).
+
+    The side is read against the angle-weighted pseudo-normal of the nearest feature
+    (Baerentzen & Aanaes 2005): the normals of the triangles within ``tol`` of the nearest
+    (those sharing the nearest edge or vertex), each weighted by the angle it spans there. It
+    gives the right side at edges and vertices, where a single face's side does not: under a
+    pool's step, a point in the plane of the riser is as near the riser's bottom edge as the
+    floor above it, in front of neither face's interior and behind the solid corner (the
+    earlier rule, in front of any tied face, read it as water: particles were pushed 2 cm
+    into the step). A concave edge of a basin (in front of both faces) and a convex nose (in
+    front of either) read as the open side, as before."""
     n_t = tris.shape[0]
     for k in prange(points.shape[0]):
         p = points[k]
         dt = np.empty(n_t)
-        sd = np.empty(n_t)
+        q = np.empty((n_t, 3))
         best = 1e30
+        tb = 0
         for t in range(n_t):
-            e = p - _closest_on_triangle(p, tris[t, 0], tris[t, 1], tris[t, 2])
+            qt = _closest_on_triangle(p, tris[t, 0], tris[t, 1], tris[t, 2])
+            q[t] = qt
+            e = p - qt
             dt[t] = math.sqrt(_dot(e, e))
-            sd[t] = _dot(e, normals[t])
-            best = min(best, dt[t])
-        f = 0
+            if dt[t] < best:
+                best = dt[t]
+                tb = t
+        ps = np.zeros(3)
         for t in range(n_t):
-            if dt[t] <= best + tol and sd[t] >= -1e-3 * tol:
-                f = 1
+            if dt[t] <= best + tol:
+                ps += _incident_angle(q[tb], tris[t, 0], tris[t, 1], tris[t, 2], tol) * normals[t]
         dist[k] = best
-        front[k] = f
+        front[k] = 1 if _dot(p - q[tb], ps) >= 0.0 else 0
+        pseudo[k] = ps / max(math.sqrt(_dot(ps, ps)), 1e-300)

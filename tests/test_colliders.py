@@ -163,9 +163,44 @@ def test_mesh_sides_reads_the_winding():
     nrm = np.array([[0.0, 0.0, 1.0]])
     pts = np.array([[0.2, 0.2, 0.5], [0.2, 0.2, -0.5], [2.0, 0.0, 0.1], [-1.0, -1.0, -1.0]])
     d, front = np.zeros(4), np.zeros(4, np.int64)
-    mesh_sides(pts, tris, nrm, 1e-6, d, front)
+    mesh_sides(pts, tris, nrm, 1e-6, d, front, np.zeros((4, 3)))
     assert np.allclose(d, [0.5, 0.5, np.hypot(1.0, 0.1), np.sqrt(3.0)])
     assert front.tolist() == [1, 0, 1, 0]
+
+
+def test_mesh_sides_at_a_step_read_the_solid_corner():
+    # an open step (faces towards the water): floor z = 0.2 up to x = 1.4, riser x = 1.4 up
+    # to z = 0.4, floor z = 0.4 beyond; each face two triangles, as an OBJ quad splits
+    from sph_bullet.walls import mesh_sides
+
+    def quad(a, b, c, d):
+        return [[a, b, c], [a, c, d]]
+
+    tris = np.array(quad([1.0, 0, 0.2], [1.4, 0, 0.2], [1.4, 1, 0.2], [1.0, 1, 0.2])
+                    + quad([1.4, 0, 0.2], [1.4, 0, 0.4], [1.4, 1, 0.4], [1.4, 1, 0.2])
+                    + quad([1.4, 0, 0.4], [1.8, 0, 0.4], [1.8, 1, 0.4], [1.4, 1, 0.4]), float)
+    nrm = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    assert np.allclose(nrm[[0, 1, 4, 5]], [0, 0, 1]) and np.allclose(nrm[[2, 3]], [-1, 0, 0])
+    pts = np.array([[1.40, 0.34, 0.16],   # under the step, in the riser's plane: solid
+                    [1.40, 0.34, 0.18],   # (the rule "in front of any tied face" said water)
+                    [1.38, 0.34, 0.18],   # under the step floor: solid
+                    [1.42, 0.34, 0.16],   # under the riser's bottom edge, behind: solid
+                    [1.42, 0.34, 0.30],   # inside the shallow end: solid
+                    [1.38, 0.34, 0.22],   # in the concave corner: water
+                    [1.38, 0.34, 0.42],   # over the convex nose: water
+                    [1.40, 0.00, 0.45],   # over the nose's end vertex: water
+                    [1.40, 0.00, 0.15]])  # under the corner's end vertex: solid
+    d, front, ps = np.zeros(len(pts)), np.zeros(len(pts), np.int64), np.zeros((len(pts), 3))
+    mesh_sides(pts, tris, nrm, 1e-6, d, front, ps)
+    assert front.tolist() == [0, 0, 0, 0, 0, 1, 1, 1, 0]
+    assert d[:2] == pytest.approx([0.04, 0.02])
+    # on the surface the pseudo-normal is the outward normal: the floor's, the edge's bisector
+    on = np.array([[1.2, 0.34, 0.2], [1.4, 0.34, 0.2], [1.4, 0.34, 0.4]])
+    d3, f3, ps3 = np.zeros(3), np.zeros(3, np.int64), np.zeros((3, 3))
+    mesh_sides(on, tris, nrm, 1e-6, d3, f3, ps3)
+    r = np.sqrt(0.5)
+    assert ps3 == pytest.approx(np.array([[0, 0, 1], [-r, 0, r], [-r, 0, r]]), abs=1e-9)
 
 
 def test_pool_mesh_is_solid_behind_its_faces(client):
