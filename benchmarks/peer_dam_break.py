@@ -6,7 +6,9 @@ cube of water in a 4 x 1.5 x 3 m tank, spacing 0.02 m, 1 simulated second) per p
 Reports wall time per simulated second, steps, mean time step, microseconds per
 particle-step and the mean density error over the run (compression only, as SPlisHSPlasH
 reports it). The reference (issue 6, measured on the same 2 cores): SPlisHSPlasH 2.16 takes
-about 156 s per simulated second with DFSPH (average dt 2e-3 s) and 396 s with WCSPH (dt 4e-4 s).
+about 156 s per simulated second with DFSPH and 396 s with WCSPH (dt 4e-4 s). The issue gave
+DFSPH's average step as 2e-3 s; SPlisHSPlasH 2.19.0 run here (``splishsplash_peer.py``) takes
+739-741 steps, mean dt 1.35e-3 s, 146.6-170.8 s.
 The compile is done beforehand on a short run and not counted. ``density_tolerance`` is the
 scene's (0.05 %) for dfsph; the other presets drop it.
 """

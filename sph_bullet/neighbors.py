@@ -314,6 +314,64 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
                 _store(i, sel, k, nbr, cnt, overflow)
 
 
+@njit(cache=True, inline="always")
+def _nearer(x, i, j, best2):
+    rx = x[i, 0] - x[j, 0]
+    ry = x[i, 1] - x[j, 1]
+    rz = x[i, 2] - x[j, 2]
+    r2 = rx * rx + ry * ry + rz * rz
+    return r2 if (j != i and r2 < best2) else best2
+
+
+@njit(parallel=True, cache=True)
+def clearance_dense(x, idx, h, reach, box, cell_start, out):
+    """``out[q]``: distance from particle ``idx[q]`` to its nearest other particle, at most
+    ``reach`` (the cap: nothing nearer), from the dense cell ranges (``spatial_keys``).
+    For the few particles with no neighbour within ``h`` (the CFL's free particles)."""
+    nx = box[3]
+    ny = box[4]
+    nz = box[5]
+    nty = (ny + TILE - 1) // TILE
+    m = np.int64(math.ceil(reach / h))
+    inv_h = 1.0 / h
+    for q in prange(idx.shape[0]):
+        i = idx[q]
+        cx = np.int64(math.floor(x[i, 0] * inv_h)) - box[0]
+        cy = np.int64(math.floor(x[i, 1] * inv_h)) - box[1]
+        cz = np.int64(math.floor(x[i, 2] * inv_h)) - box[2]
+        best2 = reach * reach
+        x0 = max(cx - m, 0)
+        x1 = min(cx + m, nx - 1)
+        if x0 <= x1:
+            for z in range(max(cz - m, 0), min(cz + m + 1, nz)):
+                for y in range(max(cy - m, 0), min(cy + m + 1, ny)):
+                    row = _row(y, z, nty) * nx
+                    for j in range(cell_start[row + x0], cell_start[row + x1 + 1]):
+                        best2 = _nearer(x, i, j, best2)
+        out[q] = math.sqrt(best2)
+
+
+@njit(parallel=True, cache=True)
+def clearance_hash(x, idx, h, reach, n_h, cell_start, order, out):
+    """``clearance_dense`` from the hash table (a bucket visited twice when two cells share
+    it only repeats distance tests)."""
+    m = np.int64(math.ceil(reach / h))
+    inv_h = 1.0 / h
+    for q in prange(idx.shape[0]):
+        i = idx[q]
+        cx = np.int64(math.floor(x[i, 0] * inv_h))
+        cy = np.int64(math.floor(x[i, 1] * inv_h))
+        cz = np.int64(math.floor(x[i, 2] * inv_h))
+        best2 = reach * reach
+        for dz in range(-m, m + 1):
+            for dy in range(-m, m + 1):
+                for dx in range(-m, m + 1):
+                    b = cell_hash(cx + dx, cy + dy, cz + dz, n_h)
+                    for p in range(cell_start[b], cell_start[b + 1]):
+                        best2 = _nearer(x, i, order[p], best2)
+        out[q] = math.sqrt(best2)
+
+
 @njit(cache=True)
 def brute_force_neighbors(x, h, nbr, cnt):
     """O(n^2) reference: every j with |x_i - x_j| < h, self included, in index order."""
@@ -361,6 +419,7 @@ class HashGrid:
         self.spatial_start = np.zeros(1, np.int64)
         self.box = np.zeros(6, np.int64)
         self.dense_cells = -1
+        self.used_dense = False
         self.nbr = np.empty((n, self.capacity), np.int32)
         self.cnt = np.zeros(n, np.int32)
         self.overflow = np.zeros(1, np.int64)
@@ -394,7 +453,8 @@ class HashGrid:
         dense), so the dense cell ranges serve; otherwise the report's hash table is built.
         """
         self.overflow[0] = 0
-        if dense and self.dense_cells >= 0:
+        self.used_dense = bool(dense and self.dense_cells >= 0)
+        if self.used_dense:
             build_neighbor_list_dense(x, self.h, self.box,
                                       self.spatial_start[: self.dense_cells + 1], self.nbr,
                                       self.cnt, self.overflow)
@@ -415,6 +475,15 @@ class HashGrid:
                 f"a particle has {int(self.overflow[0])} neighbours, more than the capacity "
                 f"fluid.max_neighbors = {self.capacity}: the fluid is over-compressed "
                 f"(raise max_neighbors or lower the time step)")
+
+    def clearance(self, x, idx, reach: float, out):
+        """Distance from each particle ``idx[q]`` to its nearest other particle, capped at
+        ``reach``, into ``out`` (the structure of the last ``build`` at the same ``x``)."""
+        if self.used_dense:
+            clearance_dense(x, idx, self.h, reach, self.box,
+                            self.spatial_start[: self.dense_cells + 1], out)
+        else:
+            clearance_hash(x, idx, self.h, reach, self.n_h, self.cell_start, self.order, out)
 
     @property
     def pairs(self) -> int:

@@ -89,7 +89,9 @@ class FluidParams:
     xsph               XSPH epsilon (0 switches it off at no cost)
     dt                 fixed step, s (0 = adaptive); sub-stepped when above the stable bound
     cfl                CFL number of the adaptive step, ``dt = cfl h / (c + v_max)``; for dfsph
-                       (no sound speed) particle diameters per step, ``dt = cfl 2r / v_max``
+                       (no sound speed) particle diameters per step, ``dt = cfl 2r / v_max``;
+                       v_max over the particles that touch water or a wall (free spray has its
+                       own, looser bound: ``integrate.free_allowance``)
     dt_max             largest adaptive step, s (0: no cap; dfsph 0.005)
     neighbor_search    "hash": the report's spatial hash table every step; "cells": the dense
                        cell ranges of the per-step reorder (same neighbours, faster; falls back

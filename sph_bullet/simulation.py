@@ -4,10 +4,12 @@
 
 1. colliders: read kinematic and dynamic poses; query distances, normals, velocities (walls);
 2. contacts: move particles out of colliders and reflect their velocity (restitution);
-3. fluid: neighbours, density, pressure, forces, integration (``FluidSolver``);
-4. coupling: the fluid's pressure and contact impulses on each dynamic body go to PyBullet
+3. step size: the fluid's neighbours, then the CFL bound over them (``FluidSolver.plan``:
+   spray that touches nothing does not hold the step);
+4. fluid: density, pressure, forces, integration (``FluidSolver.step``);
+5. coupling: the fluid's pressure and contact impulses on each dynamic body go to PyBullet
    (``applyExternalForce``/``applyExternalTorque``, world frame) and PyBullet steps them;
-5. guard: escapes from the domain are counted; a non-finite value stops the run.
+6. guard: escapes from the domain are counted; a non-finite value stops the run.
 
 Build one from a scene file (``Simulation.from_scene``) or in Python around your own PyBullet
 client (``Simulation(params, blocks, client=cid)``), then ``step()`` in your own loop.
@@ -249,13 +251,21 @@ class Simulation:
 
     def step(self, remaining: float = math.inf) -> float:
         """One step (several substeps when a fixed dt exceeds the stable bound); returns the
-        simulated time advanced."""
+        simulated time advanced. The walls and contacts come first, so the step size sees the
+        particles where they are (``FluidSolver.plan`` builds the neighbour lists it reads)."""
+        self._collide()
         dt, n = self.fluid.plan(remaining)
-        for _ in range(n):
-            self._substep(dt)
+        for k in range(n):
+            if k:
+                self._collide()
+            self._advance(dt)
         return dt * n
 
-    def _substep(self, dt: float):
+    def _collide(self):
+        """Colliders to their poses at the current time, their answers at the particles, and
+        the contacts resolved (penetration-only restitution reads the last step's size, the one
+        that moved the particles in). The contact impulses wait for the step size in
+        ``_contact`` (N s until ``_advance`` divides them)."""
         s, t = self.state, self.timer
         if self.settle > 0.0:
             self.fluid.g[:] = gravity_ramp(s.t, self.settle) * self.gravity
@@ -272,14 +282,18 @@ class Simulation:
                     rc = self.colliders.contact_distance(c)
                     self.contacts += resolve_contacts(
                         s.x, s.v, self.walls.d, self.walls.ds, self.walls.n, self.walls.v, ci,
-                        rc, c.restitution, c.friction, c.penetration_only, dt, s.mass,
+                        rc, c.restitution, c.friction, c.penetration_only, s.dt_prev, s.mass,
                         self._impulse)
                     if c.dynamic or self.measure_wall_forces:
-                        contact_wrench(s.x, self._impulse, self.walls.n, ci, rc, dt, c.pos,
+                        contact_wrench(s.x, self._impulse, self.walls.n, ci, rc, 1.0, c.pos,
                                        self._contact[ci])
+
+    def _advance(self, dt: float):
+        """The fluid's step of ``dt`` after ``_collide``, the bodies' coupling, the guard."""
         self.fluid.step(dt)
         if self.bodies or self.measure_wall_forces:
-            with t("coupling"):
+            with self.timer("coupling"):
+                self._contact /= dt  # impulses (N s) of _collide to forces over this step
                 self._couple(dt)
         self._guard()
 

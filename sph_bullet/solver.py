@@ -7,6 +7,10 @@
 2. the pressure solver's ``advance`` (``SeedSolver``, ``WCSPHSolver``, ``DFSPHSolver``):
    density (with self and walls), pressure, forces, XSPH, integration.
 
+``plan`` (the step size) does step 1 first, as SPlisHSPlasH computes its CFL step after the
+neighbour search: the bound reads which particles are free (no neighbour, no wall within h;
+``integrate.free_allowance``), and ``step`` then reuses those lists.
+
 Walls and contacts come from outside (the simulation asks the colliders first and hands the
 answers in as ``WallData``); the solver reorders them with the particles.
 
@@ -22,7 +26,8 @@ import numpy as np
 
 from .density import DENSITY_KERNEL, linear_eos, summation_density, tait_eos
 from .forces import VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, wcsph_forces
-from .integrate import euler_step, leapfrog_step, max_norms, stable_dt
+from .integrate import (euler_step, fast_free, free_allowance, leapfrog_step, max_norms,
+                        split_speeds, stable_dt)
 from .kernels import KERNEL_NAMES, wall_moment_table, wall_tables, wall_viscosity_table
 from .neighbors import HashGrid, gather, gather_rows
 from .params import FluidParams
@@ -131,23 +136,36 @@ class FluidSolver:
         self.reorder_particles = True  # cell order every step (measured in benchmarks/core.py)
         self.search = params.neighbor_search
         self.extra_arrays: list[np.ndarray] = []  # solver-owned per-particle arrays to reorder
+        self._fresh = False  # neighbour lists built for the current positions (by ``plan``)
+        self._free_idx = np.empty(0, np.int64)
+        self.free_checked = 0  # free particles whose clearance the last step bound searched
 
     # -- recipe ---------------------------------------------------------------------------
     def step(self, dt: float):
-        """One step of size ``dt`` (the caller chose it with ``max_dt``)."""
-        self.neighbors()
+        """One step of size ``dt`` (the caller chose it with ``plan`` or ``max_dt``, which build
+        the neighbour lists that this step then uses; else it builds them)."""
+        self.current_neighbors()
         self.pressure.advance(self, dt)
+        self._fresh = False
         s = self.state
         s.dt_prev = dt
         s.t += dt
         s.steps += 1
 
     def neighbors(self):
+        """Reorder the particles into cell order and build the neighbour lists."""
         s = self.state
         with self.timer("neighbors"):
             if self.reorder_particles:
                 self.reorder(self.grid.spatial_order(s.x))
             self.grid.build(s.x, dense=self.reorder_particles and self.search == "cells")
+        self._fresh = True
+
+    def current_neighbors(self):
+        """``neighbors`` unless they were built since the last step (by ``plan``). Whoever
+        moves particles between ``plan`` and ``step`` calls ``neighbors`` again."""
+        if not (self._fresh and self.grid.n == self.state.n):
+            self.neighbors()
 
     def reorder(self, order):
         s = self.state
@@ -199,13 +217,35 @@ class FluidSolver:
 
     # -- time step ------------------------------------------------------------------------
     def max_dt(self) -> float:
-        """The stable step now (all bounds of ``integrate.stable_dt``)."""
+        """The stable step now (all bounds of ``integrate.stable_dt``; the displacement bound
+        over the bound particles, and the free ones' own, ``free_dt``)."""
         P, s = self.params, self.state
+        self.current_neighbors()
         v_max, a_max = max_norms(s.v, s.a)
+        v_bound, v_free = split_speeds(s.v, self.grid.cnt, self.walls.d, P.h)
+        move = self.pressure.max_displacement
         dt = stable_dt(P.h, P.radius, self.pressure.sound, P.viscosity / P.rest_density,
                        v_max, a_max if s.steps else float(np.linalg.norm(self.g)), P.cfl,
-                       self.pressure.max_displacement)
+                       move, v_bound)
+        if v_free * dt > move * P.radius:
+            dt = min(dt, self.free_dt(move * P.radius, v_bound))
         return min(dt, P.dt_max) if P.dt_max > 0 else dt
+
+    def free_dt(self, move: float, v_cut: float) -> float:
+        """The step the free particles faster than ``v_cut`` allow: each may move its
+        ``integrate.free_allowance`` (its clearance searched out to 2 h)."""
+        P, s = self.params, self.state
+        if self._free_idx.shape[0] != s.n:
+            self._free_idx = np.empty(s.n, np.int64)
+        k = fast_free(s.v, self.grid.cnt, self.walls.d, P.h, v_cut, self._free_idx)
+        self.free_checked = k
+        if k == 0:
+            return math.inf
+        idx = self._free_idx[:k]
+        clear = np.empty(k)
+        self.grid.clearance(s.x, idx, 2.0 * P.h, clear)
+        speed = np.linalg.norm(s.v[idx], axis=1)
+        return float(np.min(free_allowance(clear, P.h, P.radius, move) / speed))
 
     def plan(self, remaining: float = math.inf) -> tuple[float, int]:
         """(dt, substeps) for the next step: the fixed dt split to the stable bound, or the

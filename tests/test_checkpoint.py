@@ -95,7 +95,7 @@ def test_bad_checkpoints_are_usage_errors(tmp_path, capsys):
 
 
 def test_guard_saves_last_good_state_and_flushes_recording(tmp_path, capsys, monkeypatch):
-    real = Simulation._substep
+    real = Simulation._advance
 
     def poisoned(self, dt):
         real(self, dt)
@@ -103,7 +103,7 @@ def test_guard_saves_last_good_state_and_flushes_recording(tmp_path, capsys, mon
             self.state.v[7, 2] = np.nan
             self._guard()
 
-    monkeypatch.setattr(Simulation, "_substep", poisoned)
+    monkeypatch.setattr(Simulation, "_advance", poisoned)
     rec = str(tmp_path / "bad.rrd")
     ck = str(tmp_path / "bad.npz")
     code = main(["run", DAM, "--duration", "0.5", "--out", rec, "--checkpoint", ck])

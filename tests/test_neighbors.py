@@ -119,3 +119,24 @@ def test_overflow_is_reported_not_silent():
     g = HashGrid(50, 0.1, capacity=16)
     with pytest.raises(RuntimeError, match="max_neighbors"):
         g.build(x)
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_clearance_equals_brute_force(dense):
+    # nearest other particle, capped at the reach (2 h), from either cell structure
+    rng = np.random.default_rng(11)
+    h = 0.05
+    x = np.vstack([rng.uniform(-0.2, 0.2, size=(3000, 3)),
+                   rng.uniform(-0.5, 0.5, size=(200, 3))])  # sparse spray around a cloud
+    g = HashGrid(x.shape[0], h, 256)
+    if dense:
+        x = x[g.spatial_order(x)].copy()
+    g.build(x, dense=dense)
+    assert g.used_dense == dense
+    idx = np.arange(0, x.shape[0], 7, dtype=np.int64)
+    out = np.empty(idx.size)
+    g.clearance(x, idx, 2.0 * h, out)
+    d = np.linalg.norm(x[idx, None, :] - x[None, :, :], axis=2)
+    d[np.arange(idx.size), idx] = np.inf
+    np.testing.assert_allclose(out, np.minimum(d.min(axis=1), 2.0 * h), rtol=1e-12)
+    assert (out < 2.0 * h).any() and (out == 2.0 * h).any()
