@@ -37,6 +37,14 @@ iteration needs no check after it when the one before met the tolerance. A step 
 at the minimum iterations makes 7 pair passes instead of 12 (the first pass, one divergence
 apply, the force pass, two density stiffness passes and two applies; peer dam break, 125k
 particles: see the README).
+
+Pair cache: the first pass also stores each pair's ``V W'(r)/r`` (float32, ``PAIR_CACHE``), and
+the later passes of the step (the force pass ``dfsph_forces``, every stiffness and apply pass)
+read it instead of evaluating the kernel and its square root and division: they become
+gathers of the neighbours' x, v or k and a few multiply-adds (peer dam break, the same 0.03 s
+from t = 0.35 s: pressure phase -26%, force pass -30%, identical step counts, iterations and
+density error to five digits). Surface tension and Kelager's viscosity keep the WCSPH force
+pass with p = 0.
 """
 from __future__ import annotations
 
@@ -54,6 +62,13 @@ from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_look
 # density iterations (6.0 -> 2.2) at the same step count, 0.5 saves less (4.4).
 WARM_START = 0.8
 
+# PAIR_CACHE: the dtype of the per-pair ``V W'(r)/r`` that ``dfsph_begin`` stores for the
+# solves' stiffness and apply passes (positions are fixed until the drift, so it holds for the
+# whole step). Reading it instead of evaluating the kernel made those passes memory-light:
+# measured on the peer dam break (125k particles, 2 threads) see the README; float32 changes the
+# solves' errors by about 1e-7 relative, far under the density tolerance.
+PAIR_CACHE = np.float32
+
 # PAIR_LOOPS: the pair loops below carry no branch (the self pair's r = 0 gives zero through
 # ``kernels.pair_r`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
 
@@ -70,12 +85,14 @@ def _error_stiffness(div, rho_n, alpha, dt, density_mode):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi, k_warm, dt,
-                rho, alpha, div, dv_warm):
+                rho, alpha, div, dv_warm, gw_pair):
     """The step's first pass over the pairs, at x_t and v_t: density (with self and walls),
     ``alpha = 1 / D`` (module doc), the pairs' part of the divergence ``div`` (the walls' is
     added by ``dfsph_stiffness_from``) and the warm start's velocity change
     ``dv_warm = -dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]`` for ``k = k_warm``
-    (zeros: none). Writes rho, alpha, div, dv_warm."""
+    (zeros: none). Writes rho, alpha, div, dv_warm, and the pair cache ``gw_pair[i, k] =
+    V W'(r)/r`` of pair (i, nbr[i, k]) (so ``V grad W_ij = gw_pair[i, k] (x_i - x_j)``; float32
+    or float64, the caller's array decides) for the solves' passes (PAIR_CACHE)."""
     n_walls = wall_d.shape[0]
     tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
     for i in prange(x.shape[0]):
@@ -97,6 +114,7 @@ def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi
             r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
             w += accurate_w(kind, r, h)  # one sqrt for W and W' (density_w takes its own)
             gw = vol * accurate_dwdr(kind, r, h) * inv
+            gw_pair[i, k] = gw
             gx = gw * rx
             gy = gw * ry
             gz = gw * rz
@@ -165,27 +183,23 @@ def dfsph_stiffness_from(v, pair_div, vol, rho_n, alpha, wall_d, wall_n, wall_v,
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, wall_v, dphi,
+def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wall_v, dphi,
                     dt, density_mode, k_out):
-    """Predicted error per particle -> stiffness ``k``; returns the mean error.
+    """Predicted error per particle -> stiffness ``k``; returns the mean error. The pairs'
+    ``V W'/r`` from the pair cache of ``dfsph_begin``.
 
     density_mode: err = rho~ + dt div - 1 (clamped >= 0), k = err alpha / dt^2;
     else:         err = div (clamped >= 0),          k = err alpha / dt.
     """
     n = x.shape[0]
-    tiny2 = (1e-9 * h) ** 2
     total = 0.0
     for i in prange(n):
         div = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
-            gw = vol * accurate_dwdr(kind, r, h) * inv
-            div += gw * ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
-                         + (v[i, 2] - v[j, 2]) * rz)
+            div += gw_pair[i, k] * ((v[i, 0] - v[j, 0]) * (x[i, 0] - x[j, 0])
+                                    + (v[i, 1] - v[j, 1]) * (x[i, 1] - x[j, 1])
+                                    + (v[i, 2] - v[j, 2]) * (x[i, 2] - x[j, 2]))
         div += _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
         err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
@@ -194,10 +208,10 @@ def dfsph_stiffness(x, v, nbr, cnt, vol, h, kind, rho_n, alpha, wall_d, wall_n, 
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
-    """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]."""
+def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, dt):
+    """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i] (the pairs' ``V W'/r``
+    from the pair cache of ``dfsph_begin``)."""
     n_walls = wall_d.shape[0]
-    tiny2 = (1e-9 * h) ** 2
     for i in prange(x.shape[0]):
         ki = k_in[i]
         ax = 0.0
@@ -205,14 +219,10 @@ def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
         az = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
-            gw = (ki + k_in[j]) * vol * accurate_dwdr(kind, r, h) * inv
-            ax += gw * rx
-            ay += gw * ry
-            az += gw * rz
+            gw = (ki + k_in[j]) * gw_pair[i, k]
+            ax += gw * (x[i, 0] - x[j, 0])
+            ay += gw * (x[i, 1] - x[j, 1])
+            az += gw * (x[i, 2] - x[j, 2])
         if ki != 0.0:
             for c in range(n_walls):
                 d = wall_d[c, i]
@@ -225,6 +235,43 @@ def dfsph_apply(x, v, nbr, cnt, vol, h, kind, k_in, wall_d, wall_n, dphi, dt):
         v[i, 0] -= dt * ax
         v[i, 1] -= dt * ay
         v[i, 2] -= dt * az
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div):
+    """The non-pressure accelerations of the step from the pair cache of ``dfsph_begin``:
+    gravity and the WCSPH force pass's artificial (``av = 2 m alpha c0 h/2``) or laminar
+    (``lam = 20 nu m``) viscosity (``forces.py``; one of them zero), and into ``div`` the pairs'
+    divergence ``sum_j V W'/r (v_i - v_j).(x_i - x_j)``::
+
+        a_i = g + sum_j (av min(v_ij.x_ij, 0) + lam v_ij.x_ij) / ((|x_ij|^2 + eta2)(rho_i + rho_j))
+                  W'/r x_ij
+
+    ``wcsph_forces`` with p = 0 to float32 round-off (tested), without its kernel evaluations
+    and pressure reads. Writes a, div."""
+    for i in prange(x.shape[0]):
+        ri = rho[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        dv = 0.0
+        for k in range(cnt[i]):
+            j = nbr[i, k]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            gw = gw_pair[i, k]
+            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
+            dv += gw * vr
+            c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
+                (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
+            ax += c * rx
+            ay += c * ry
+            az += c * rz
+        a[i, 0] = ax + g[0]
+        a[i, 1] = ay + g[1]
+        a[i, 2] = az + g[2]
+        div[i] = dv
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -258,6 +305,7 @@ class DFSPHSolver:
         self.iterations_divergence = 0
         self.last_density_error = 0.0
         self.k_acc = None
+        self.gw_pair = np.zeros((0, 0), PAIR_CACHE)
 
     def _buffers(self, f):
         n = f.state.n
@@ -273,30 +321,43 @@ class DFSPHSolver:
             self.div = np.zeros(n)
             self.rho2 = np.zeros(n)
             self.dv_warm = np.zeros((n, 3))
+        if self.gw_pair.shape != f.grid.nbr.shape:  # the grid's capacity can grow
+            self.gw_pair = np.zeros(f.grid.nbr.shape, PAIR_CACHE)
         return self
 
     def _apply(self, f, dt):
         """Apply the stiffness ``k`` to the velocities; count it in ``k_acc``."""
         P, s = self.params, f.state
-        dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass / P.rest_density, P.h,
-                    KERNEL_NAMES[P.kernel], self.k, f.walls.ds, f.walls.g, f.dphi, dt)
+        dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, self.gw_pair, P.h, self.k, f.walls.ds,
+                    f.walls.g, f.dphi, dt)
         self.k_acc += self.k  # what was applied (the last, unapplied k is not counted)
 
     def _stiffness(self, f, dt, density_mode: bool) -> float:
         """One pass over the pairs: the divergence on the current v, ``k``; the mean error."""
         P, s = self.params, f.state
-        return dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass / P.rest_density, P.h,
-                               KERNEL_NAMES[P.kernel], self.rho_n, self.alpha, f.walls.ds,
-                               f.walls.g, f.walls.v, f.dphi, dt, density_mode, self.k)
+        return dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, self.gw_pair, P.h, self.rho_n,
+                               self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
+                               density_mode, self.k)
 
     def _forces(self, f):
-        """Non-pressure accelerations into ``state.a`` (the WCSPH force pass with p = 0); its
-        pair divergence sum into ``f.div``."""
+        """Non-pressure accelerations into ``state.a``; the pairs' divergence (times the
+        particle volume) into ``f.div``. From the pair cache (``dfsph_forces``), or, with
+        surface tension or Kelager's viscosity, the WCSPH force pass with p = 0."""
         P, s = self.params, f.state
-        wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
-                     KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
-                     P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold, f.g,
-                     P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
+        vol = s.mass / P.rest_density
+        if P.surface_tension > 0.0 or P.viscosity_model == "kelager":
+            wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
+                         KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
+                         P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
+                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
+            f.div *= vol
+        else:
+            hs = 0.5 * P.h
+            artificial = P.viscosity_model == "artificial"
+            av = 2.0 * s.mass * P.alpha * P.c0 * hs if artificial else 0.0
+            lam = 0.0 if artificial else 20.0 * P.viscosity / P.rest_density * s.mass
+            dfsph_forces(s.x, s.v, s.rho, f.grid.nbr, f.grid.cnt, self.gw_pair, 1.0 / vol, av,
+                         lam, 0.01 * hs * hs, f.g, s.a, f.div)
         f.wall_hydrostatic(s.a)
         f.wall_viscosity(s.a)
 
@@ -318,9 +379,9 @@ class DFSPHSolver:
                 with t("forces"):
                     self._forces(f)
                 with t("pressure"):
-                    err = dfsph_stiffness_from(s.v, f.div, s.mass / P.rest_density, self.rho_n,
-                                               self.alpha, f.walls.ds, f.walls.g, f.walls.v,
-                                               f.dphi, P.h, dt, False, self.k)
+                    err = dfsph_stiffness_from(s.v, f.div, 1.0, self.rho_n, self.alpha,
+                                               f.walls.ds, f.walls.g, f.walls.v, f.dphi, P.h,
+                                               dt, False, self.k)
                 fresh = True
             else:
                 with t("pressure"):
@@ -365,7 +426,7 @@ class DFSPHSolver:
         with t("density"):
             dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density,
                         f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha,
-                        self.div, self.dv_warm)
+                        self.div, self.dv_warm, self.gw_pair)
             np.divide(s.rho, P.rest_density, out=self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,

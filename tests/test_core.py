@@ -201,30 +201,46 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     vol, kind = s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
     k_warm = np.random.default_rng(0).uniform(0, 50.0, n)
     rho, alpha, div, dvw = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3))
+    gw = np.zeros(f.grid.nbr.shape)  # the pair cache in float64: the sums to round-off
     dt = 1e-3
     dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
-                w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw)
+                w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw, gw)
     rho_ref = np.zeros(n)
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
                       w.ds, f.phi, rho_ref)
     assert np.abs(rho - rho_ref).max() < 1e-9 * P.rest_density
     # divergence: with alpha = 1 and dt = 1 the divergence-mode stiffness is max(div, 0)
     ones, k_ref, k_new, k_forces = np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n)
-    dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, vol, P.h, kind, ones, ones, w.ds, w.g,
+    dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw, P.h, ones, ones, w.ds, w.g,
                     w.v, f.dphi, 1.0, False, k_ref)
     dfsph_stiffness_from(s.v, div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
                          k_new)
-    f.pressure._forces(f)
-    dfsph_stiffness_from(s.v, f.div, vol, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
-                         k_forces)
     scale = np.abs(k_ref).max()
     assert scale > 0
     assert np.abs(k_new - k_ref).max() < 1e-9 * scale
-    assert np.abs(k_forces - k_ref).max() < 1e-9 * scale
+    # the force pass reads the solver's pair cache (float32), which dfsph_begin fills
+    f.pressure._buffers(f)
+    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
+                w.g, f.phi, f.dphi, k_warm, dt, np.zeros(n), np.zeros(n), np.zeros(n),
+                np.zeros((n, 3)), f.pressure.gw_pair)
+    f.pressure._forces(f)
+    dfsph_stiffness_from(s.v, f.div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
+                         k_forces)
+    assert np.abs(k_forces - k_ref).max() < 1e-5 * scale
     # the warm start's velocity change is what applying k_warm does to v
     v1 = s.v.copy()
-    dfsph_apply(s.x, v1, f.grid.nbr, f.grid.cnt, vol, P.h, kind, k_warm, w.ds, w.g, f.dphi, dt)
+    dfsph_apply(s.x, v1, f.grid.nbr, f.grid.cnt, gw, P.h, k_warm, w.ds, w.g, f.dphi, dt)
     assert np.abs((v1 - s.v) - dvw).max() < 1e-9 * np.abs(dvw).max()
+    # the solver's float32 pair cache costs float32 round-off only
+    gw32 = np.zeros(f.grid.nbr.shape, np.float32)
+    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
+                w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw, gw32)
+    k32, v32 = np.zeros(n), s.v.copy()
+    dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw32, P.h, ones, ones, w.ds, w.g,
+                    w.v, f.dphi, 1.0, False, k32)
+    assert np.abs(k32 - k_ref).max() < 1e-5 * scale
+    dfsph_apply(s.x, v32, f.grid.nbr, f.grid.cnt, gw32, P.h, k_warm, w.ds, w.g, f.dphi, dt)
+    assert np.abs((v32 - s.v) - dvw).max() < 1e-5 * np.abs(dvw).max()
     # alpha = 1 / D, D = (S + 2G).(S + G) + sum_j |V grad W_ij|^2, for a few particles
     from sph_bullet.kernels import accurate_dwdr, table_lookup
     for i in np.linspace(0, n - 1, 40).astype(int):
@@ -238,6 +254,43 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
                 for c in range(w.ds.shape[0]) if w.ds[c, i] < P.h)
         D = (S + 2 * G) @ (S + G) + (grads ** 2).sum()
         assert alpha[i] == pytest.approx(1.0 / D, rel=1e-9)
+    sim.close()
+
+
+@pytest.mark.parametrize("model", ["artificial", "laminar"])
+def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
+    """dfsph_forces (viscosity, gravity and the pairs' divergence from the float32 pair cache)
+    against wcsph_forces with p = 0, which evaluates the kernel itself."""
+    from sph_bullet.dfsph import dfsph_begin, dfsph_forces
+    from sph_bullet.validate import _tank_sim
+    sim = _tank_sim("dfsph", 0.0125, (0.1, 0.1), 0.06, 0.1, viscosity_model=model,
+                    viscosity=0.05)
+    for _ in range(5):
+        sim.step()
+    f, s, P = sim.fluid, sim.state, sim.params
+    sim.colliders.query(s.x, sim.walls)
+    f.neighbors()
+    w, n = f.walls, s.n
+    vol, kind = s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
+    s.v[:] += np.random.default_rng(1).normal(0.0, 0.05, (n, 3))  # approaching pairs too
+    gw = np.zeros(f.grid.nbr.shape, np.float32)
+    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
+                w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n), np.zeros(n),
+                np.zeros((n, 3)), gw)
+    a_ref, div_ref = np.zeros((n, 3)), np.zeros(n)
+    wcsph_forces(s.x, s.v, s.rho, np.zeros(n), f.grid.nbr, f.grid.cnt, s.mass, P.h, kind,
+                 VISC_MODEL[model], P.alpha, P.c0, P.viscosity / P.rest_density, 0.0, 0.0, f.g,
+                 P.rest_density, w.ds, w.g, f.dphi, a_ref, div_ref)
+    hs = 0.5 * P.h
+    av = 2.0 * s.mass * P.alpha * P.c0 * hs if model == "artificial" else 0.0
+    lam = 20.0 * P.viscosity / P.rest_density * s.mass if model == "laminar" else 0.0
+    a, div = np.zeros((n, 3)), np.zeros(n)
+    dfsph_forces(s.x, s.v, s.rho, f.grid.nbr, f.grid.cnt, gw, 1.0 / vol, av, lam, 0.01 * hs * hs,
+                 f.g, a, div)
+    visc_ref = a_ref - f.g
+    assert np.abs(visc_ref).max() > 0.1  # the viscosity is not trivially zero here
+    assert np.abs(a - a_ref).max() < 1e-5 * np.abs(visc_ref).max()
+    assert np.abs(div - vol * div_ref).max() < 1e-5 * np.abs(vol * div_ref).max()
     sim.close()
 
 
