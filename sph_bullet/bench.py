@@ -7,7 +7,7 @@
 - scaling: time per step against particle count, the fitted exponent (``scaling``);
 - collisions: a collider scene in cached and direct mode, the collision share of the step
   (``collisions``);
-- memory: peak resident bytes per particle (``memory_per_particle``).
+- memory: peak resident bytes per particle, wcsph and dfsph (``memory_per_particle``).
 
 Run time against error (the dam break) and the SPlisHSPlasH comparison take minutes:
 ``benchmarks/pareto.py`` and ``benchmarks/peer_dam_break.py``. ``--quick`` (10k and 40k
@@ -218,11 +218,15 @@ def run_bench(quick=False, echo=True):
             print(f"collisions {r['scene']:<9} {r['mode']:<6} {r['particles']} particles: "
                   f"{r['s_per_step'] * 1e3:7.2f} ms/step, collision share "
                   f"{r['collision_share']:.1%}, x{r.get('step_vs_cached', 1.0):.2f} the cached step")
-    out["memory"] = memory_per_particle(100_000 if quick else 1_000_000)
+    # per preset (dfsph holds its solver's arrays and the pair cache: the largest, and the
+    # only one measured by --quick); "memory" is the largest
+    out["memory_presets"] = [memory_per_particle(100_000 if quick else 1_000_000, preset)
+                             for preset in (("dfsph",) if quick else ("wcsph", "dfsph"))]
+    out["memory"] = max(out["memory_presets"], key=lambda m: m["bytes_per_particle"])
     if echo:
-        m = out["memory"]
-        print(f"memory {m['preset']} {m['particles']} particles: peak "
-              f"{m['peak_rss'] / 2**20:.0f} MiB, {m['bytes_per_particle']:.0f} bytes/particle")
+        for m in out["memory_presets"]:
+            print(f"memory {m['preset']} {m['particles']} particles: peak "
+                  f"{m['peak_rss'] / 2**20:.0f} MiB, {m['bytes_per_particle']:.0f} bytes/particle")
     return out
 
 

@@ -41,14 +41,12 @@ particles: see the README).
 Pair cache: the first pass also stores each pair's ``V W'(r)/r`` (float32, ``PAIR_CACHE``), and
 the later passes of the step (the force pass ``dfsph_forces``, every stiffness and apply pass)
 read it instead of evaluating the kernel and its square root and division: they become
-gathers of the neighbours' x, v or k and a few multiply-adds (peer dam break, the same 0.03 s
-from t = 0.35 s: pressure phase -26%, force pass -30%, identical step counts, iterations and
-density error to five digits). Surface tension and Kelager's viscosity keep the WCSPH force
-pass with p = 0.
+gathers of the neighbours' x, v or k and a few multiply-adds (peer dam break, the same 0.1 s
+from t = 0.35 s against the code before: the step 0.89x, the pressure phase -20%, the force
+pass -32%, this pass +15%; the same steps and density error). Surface tension and Kelager's
+viscosity keep the WCSPH force pass with p = 0.
 """
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import njit, prange

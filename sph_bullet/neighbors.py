@@ -415,7 +415,6 @@ class HashGrid:
         self.keys = np.empty(n, np.int64)
         self.cell_start = np.zeros(self.n_h + 1, np.int64)
         self.order = np.empty(n, np.int64)
-        self.identity = np.arange(n, dtype=np.int64)
         self.spatial_start = np.zeros(1, np.int64)
         self.box = np.zeros(6, np.int64)
         self.dense_cells = -1

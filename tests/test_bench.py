@@ -47,9 +47,12 @@ def test_collisions_cached_mode_queries_pybullet_less():
         assert r["particles"] == by["cached"]["particles"]
 
 
-def test_memory_per_particle_is_under_a_kibibyte():
-    m = bench.memory_per_particle(40_000, base=8_000)
-    # measured 571 bytes per particle at 100k (wcsph); the target is 1 KiB
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
+def test_memory_per_particle_is_under_a_kibibyte(preset):
+    m = bench.memory_per_particle(40_000, preset, base=8_000)
+    assert m["preset"] == preset
+    # measured at 40k: wcsph 570 bytes per particle, dfsph 972 (300 of them its pair cache);
+    # at 1M 569 and 965. The target is 1 KiB
     assert 100.0 < m["bytes_per_particle"] < 1024.0
     assert np.isfinite(m["peak_rss"])
 
@@ -68,4 +71,5 @@ def test_bench_quick_cli_prints_every_section_as_json(capsys):
     assert [s["preset"] for s in out["scaling"]] == ["seed", "wcsph", "dfsph"]
     assert all(s["exponent"] is not None for s in out["scaling"])
     assert {r["scene"] for r in out["collisions"]} == {"pool", "obstacles"}
+    assert [m["preset"] for m in out["memory_presets"]] == ["dfsph"]
     assert 100 < out["memory"]["bytes_per_particle"] < 1024

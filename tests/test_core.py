@@ -183,6 +183,19 @@ def test_surface_tension_and_xsph_switch_off():
     assert np.any(a1 != a2) and np.any(dv != 0.0)
 
 
+def _dfsph_tank_after_5_steps(**fluid):
+    """A small DFSPH tank after five steps (v and p not trivial), walls queried and neighbour
+    lists built at the current positions: (sim, fluid solver, state, params, walls, n, V, kernel)."""
+    from sph_bullet.validate import _tank_sim
+    sim = _tank_sim("dfsph", 0.0125, (0.1, 0.1), 0.06, 0.1, **fluid)
+    for _ in range(5):
+        sim.step()
+    f, s, P = sim.fluid, sim.state, sim.params
+    sim.colliders.query(s.x, sim.walls)
+    f.neighbors()
+    return sim, f, s, P, f.walls, s.n, s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
+
+
 def test_dfsph_fused_first_pass_equals_the_separate_sums():
     """dfsph_begin (density, alpha, the pairs' divergence and the warm start's velocity change
     in one pass) against the separate kernels and the alpha formula, with walls, after a few
@@ -190,15 +203,7 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     stiffness pass's."""
     from sph_bullet.density import summation_density
     from sph_bullet.dfsph import dfsph_apply, dfsph_begin, dfsph_stiffness, dfsph_stiffness_from
-    from sph_bullet.validate import _tank_sim
-    sim = _tank_sim("dfsph", 0.0125, (0.1, 0.1), 0.06, 0.1)
-    for _ in range(5):
-        sim.step()
-    f, s, P = sim.fluid, sim.state, sim.params
-    sim.colliders.query(s.x, sim.walls)
-    f.neighbors()
-    w, n = f.walls, s.n
-    vol, kind = s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
     k_warm = np.random.default_rng(0).uniform(0, 50.0, n)
     rho, alpha, div, dvw = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3))
     gw = np.zeros(f.grid.nbr.shape)  # the pair cache in float64: the sums to round-off
@@ -262,16 +267,8 @@ def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
     """dfsph_forces (viscosity, gravity and the pairs' divergence from the float32 pair cache)
     against wcsph_forces with p = 0, which evaluates the kernel itself."""
     from sph_bullet.dfsph import dfsph_begin, dfsph_forces
-    from sph_bullet.validate import _tank_sim
-    sim = _tank_sim("dfsph", 0.0125, (0.1, 0.1), 0.06, 0.1, viscosity_model=model,
-                    viscosity=0.05)
-    for _ in range(5):
-        sim.step()
-    f, s, P = sim.fluid, sim.state, sim.params
-    sim.colliders.query(s.x, sim.walls)
-    f.neighbors()
-    w, n = f.walls, s.n
-    vol, kind = s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(viscosity_model=model,
+                                                              viscosity=0.05)
     s.v[:] += np.random.default_rng(1).normal(0.0, 0.05, (n, 3))  # approaching pairs too
     gw = np.zeros(f.grid.nbr.shape, np.float32)
     dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
