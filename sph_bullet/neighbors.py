@@ -257,11 +257,34 @@ def spatial_keys(x, inv_h, keys, box):
     return cells
 
 
-CELL_CHUNK = 32
+PARTICLE_CHUNK = 256
+
+
+@njit(cache=True)
+def balanced_cell_chunks(cell_start, per_chunk, bounds):
+    """Runs of cells holding about ``per_chunk`` particles each (at least that many, a last
+    run aside), for the dense build's ``prange``: run ``c`` is cells
+    ``bounds[c]:bounds[c + 1]``; returns the number of runs. ``bounds`` needs room for
+    ``n / per_chunk + 2`` entries.
+
+    Numba hands a ``prange`` to the threads in equal shares of iterations. Runs of equal cell
+    counts gave one thread almost all the particles once the water filled one corner of the
+    box, which is most scenes: at the peer dam break's t = 0.35 s, 124,023 of 125,000
+    particles, so the build ran as fast on 1 thread as on 2 (41 ms both)."""
+    n_cells = cell_start.shape[0] - 1
+    m = 0
+    bounds[0] = 0
+    for L in range(1, n_cells):
+        if cell_start[L] - cell_start[bounds[m]] >= per_chunk:
+            m += 1
+            bounds[m] = L
+    m += 1
+    bounds[m] = n_cells
+    return m
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
+def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow):
     """Neighbour lists of particles stored in dense cell order (``spatial_keys``).
 
     Cell ``L = _row(cy, cz) nx + cx`` holds particles ``cell_start[L]:cell_start[L+1]``, so
@@ -269,7 +292,8 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
     Works cell by cell: the candidates of a cell's 27 neighbour cells are gathered once into
     contiguous coordinate arrays shared by all its particles, so each particle's distance test
     is a vectorised pass followed by a branch-free compaction (measured at 97k particles, 2
-    threads: 0.10-0.15 us per particle against 0.20 testing in place). Same result as
+    threads: 0.10-0.15 us per particle against 0.20 testing in place). The threads take runs
+    of cells of equal particle counts (``balanced_cell_chunks``: ``bounds``). Same result as
     ``build_neighbor_list`` (the tests check both).
     """
     h2 = h * h
@@ -277,12 +301,10 @@ def build_neighbor_list_dense(x, h, box, cell_start, nbr, cnt, overflow):
     ny = box[4]
     nz = box[5]
     nty = (ny + TILE - 1) // TILE
-    n_cells = cell_start.shape[0] - 1
-    n_chunks = (n_cells + CELL_CHUNK - 1) // CELL_CHUNK
-    for c in prange(n_chunks):
+    for c in prange(bounds.shape[0] - 1):
         size = 512
         cid, cxs, cys, czs, r2s, sel = _scratch(size)
-        for L in range(c * CELL_CHUNK, min(n_cells, (c + 1) * CELL_CHUNK)):
+        for L in range(bounds[c], bounds[c + 1]):
             i0 = cell_start[L]
             i1 = cell_start[L + 1]
             if i1 == i0:
@@ -417,6 +439,7 @@ class HashGrid:
         self.order = np.empty(n, np.int64)
         self.spatial_start = np.zeros(1, np.int64)
         self.box = np.zeros(6, np.int64)
+        self.chunk_bounds = np.zeros(n // PARTICLE_CHUNK + 2, np.int64)
         self.dense_cells = -1
         self.used_dense = False
         self.nbr = np.empty((n, self.capacity), np.int32)
@@ -454,9 +477,10 @@ class HashGrid:
         self.overflow[0] = 0
         self.used_dense = bool(dense and self.dense_cells >= 0)
         if self.used_dense:
-            build_neighbor_list_dense(x, self.h, self.box,
-                                      self.spatial_start[: self.dense_cells + 1], self.nbr,
-                                      self.cnt, self.overflow)
+            starts = self.spatial_start[: self.dense_cells + 1]
+            m = balanced_cell_chunks(starts, PARTICLE_CHUNK, self.chunk_bounds)
+            build_neighbor_list_dense(x, self.h, self.box, starts, self.chunk_bounds[: m + 1],
+                                      self.nbr, self.cnt, self.overflow)
         else:
             self.sort(x)
             build_neighbor_list(x, self.h, self.n_h, self.cell_start, self.order, self.nbr,
