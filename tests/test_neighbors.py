@@ -140,3 +140,41 @@ def test_clearance_equals_brute_force(dense):
     d[np.arange(idx.size), idx] = np.inf
     np.testing.assert_allclose(out, np.minimum(d.min(axis=1), 2.0 * h), rtol=1e-12)
     assert (out < 2.0 * h).any() and (out == 2.0 * h).any()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 40), min_size=1, max_size=400), st.integers(1, 64))
+def test_balanced_cell_chunks_split_the_particles_evenly(per_cell, per_chunk):
+    """Runs of whole cells covering every cell once, each holding at least ``per_chunk``
+    particles but for the last, and no more than ``per_chunk`` plus its last cell's count."""
+    from sph_bullet.neighbors import balanced_cell_chunks
+    counts = np.array(per_cell, np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    bounds = np.zeros(int(starts[-1]) // per_chunk + 2, np.int64)
+    m = balanced_cell_chunks(starts, per_chunk, bounds)
+    b = bounds[: m + 1]
+    assert b[0] == 0 and b[-1] == len(counts) and np.all(np.diff(b) > 0)
+    held = starts[b[1:]] - starts[b[:-1]]
+    assert np.all(held[:-1] >= per_chunk)
+    assert np.all(held - counts[b[1:] - 1] < per_chunk)
+
+
+def test_water_in_one_corner_of_the_box_is_shared_between_threads():
+    """The dense build's runs hold equal particle counts when the particles fill one corner
+    of their box (one thread took 99% of them with runs of equal cell counts)."""
+    from sph_bullet.neighbors import PARTICLE_CHUNK
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(0.0, 0.3, (6000, 3)), [[1.0, 1.0, 1.0]]])
+    g = HashGrid(x.shape[0], 0.05, 256)
+    order = g.spatial_order(x)
+    x = x[order]
+    g.build(x, dense=True)
+    assert g.used_dense
+    starts = g.spatial_start[: g.dense_cells + 1]
+    from sph_bullet.neighbors import balanced_cell_chunks
+    m = balanced_cell_chunks(starts, PARTICLE_CHUNK, g.chunk_bounds)
+    runs = starts[g.chunk_bounds[1: m + 1]] - starts[g.chunk_bounds[:m]]
+    assert m >= x.shape[0] // PARTICLE_CHUNK - 1
+    first_half = runs[: m // 2].sum()
+    assert abs(first_half - x.shape[0] / 2) < 0.1 * x.shape[0]
+    assert _sets(g.nbr, g.cnt) == _brute(x, 0.05)
