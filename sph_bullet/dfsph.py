@@ -62,9 +62,11 @@ WARM_START = 0.8
 
 # PAIR_CACHE: the dtype of the per-pair ``V W'(r)/r`` that ``dfsph_begin`` stores for the
 # solves' stiffness and apply passes (positions are fixed until the drift, so it holds for the
-# whole step). Reading it instead of evaluating the kernel made those passes memory-light:
-# measured on the peer dam break (125k particles, 2 threads) see the README; float32 changes the
-# solves' errors by about 1e-7 relative, far under the density tolerance.
+# whole step). Reading it instead of evaluating the kernel saves each pass its square root,
+# division and kernel branch (peer dam break, 125k particles, 2 threads: a stiffness pass
+# 13.5 -> 10.0 ms; README). float32 moves the stiffness by under 1e-5 relative (tested), far
+# under the density tolerance, and its precision is relative: it does not depend on where in
+# the domain the pair is, as float32 positions would.
 PAIR_CACHE = np.float32
 
 # PAIR_LOOPS: the pair loops below carry no branch (the self pair's r = 0 gives zero through

@@ -312,3 +312,26 @@ def test_scan_state_matches_numpy():
     assert bad == 120_000
     ok = np.isfinite(v).all(1) & np.isfinite(x).all(1) & np.isfinite(rho)
     assert v2 == pytest.approx(float(np.einsum("ij,ij->i", v[ok], v[ok]).max()), rel=1e-12)
+
+
+@pytest.mark.parametrize("fluid", [{}, {"surface_tension": 0.07}, {"viscosity_model": "kelager"}])
+def test_dfsph_force_pass_gives_the_volume_weighted_divergence_either_way(fluid):
+    """The solver's force pass (the pair cache, or the WCSPH pass with surface tension or
+    Kelager's viscosity) leaves in ``f.div`` the pairs' divergence times the particle volume,
+    which the divergence solve's first check reads."""
+    from sph_bullet.dfsph import dfsph_begin, dfsph_stiffness
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(**fluid)
+    f.pressure._buffers(f)
+    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
+                w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n), np.zeros(n),
+                np.zeros((n, 3)), f.pressure.gw_pair)
+    f.pressure._forces(f)
+    ones, k_ref = np.ones(n), np.zeros(n)
+    no_walls = np.zeros((0, n)), np.zeros((0, n, 3)), np.zeros((0, n, 3))
+    dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, f.pressure.gw_pair, P.h, ones, ones,
+                    *no_walls, f.dphi, 1.0, False, k_ref)
+    pair_div = np.where(k_ref > 0, k_ref, np.nan)  # k = max(div, 0) with alpha = dt = 1
+    both = np.isfinite(pair_div)
+    assert both.sum() > n // 10
+    assert np.abs(f.div[both] - pair_div[both]).max() < 1e-5 * np.abs(pair_div[both]).max()
+    sim.close()
