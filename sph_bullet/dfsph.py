@@ -51,7 +51,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .forces import VISC_MODEL, wcsph_forces
+from .forces import VISC_MODEL, viscosity_coefficients, wcsph_forces
 from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_lookup
 
 
@@ -352,12 +352,10 @@ class DFSPHSolver:
                          f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
             f.div *= vol
         else:
-            hs = 0.5 * P.h
-            artificial = P.viscosity_model == "artificial"
-            av = 2.0 * s.mass * P.alpha * P.c0 * hs if artificial else 0.0
-            lam = 0.0 if artificial else 20.0 * P.viscosity / P.rest_density * s.mass
+            av, lam, eta2 = viscosity_coefficients(VISC_MODEL[P.viscosity_model], s.mass, P.h,
+                                                   P.alpha, P.c0, P.viscosity / P.rest_density)
             dfsph_forces(s.x, s.v, s.rho, f.grid.nbr, f.grid.cnt, self.gw_pair, 1.0 / vol, av,
-                         lam, 0.01 * hs * hs, f.g, s.a, f.div)
+                         lam, eta2, f.g, s.a, f.div)
         f.wall_hydrostatic(s.a)
         f.wall_viscosity(s.a)
 

@@ -148,6 +148,18 @@ def seed_forces(x, v, rho, p, nbr, cnt, m, h, mu, sigma, thr, eps, g, rho0,
         dv[i, 2] = eps * sz
 
 
+@njit(cache=True, inline="always")
+def viscosity_coefficients(visc, m, h, alpha, c0, nu):
+    """(av, lam, eta2) of the pair viscosity ``(av min(vr, 0) + lam vr) / ((r^2 + eta2)
+    (rho_i + rho_j))``: artificial ``av = 2 m alpha c0 h/2``, laminar ``lam = 20 nu m`` (the
+    other zero; both zero for Kelager's model), ``eta2 = 0.01 (h/2)^2``. Shared by
+    ``wcsph_forces`` and DFSPH's cached force pass (``dfsph.dfsph_forces``)."""
+    hs = 0.5 * h
+    av = 2.0 * m * alpha * c0 * hs if visc == VISC_ARTIFICIAL else 0.0
+    lam = 20.0 * nu * m if visc == VISC_LAMINAR else 0.0
+    return av, lam, 0.01 * hs * hs
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma, thr, g, rho0,
                  wall_d, wall_n, dphi, a, div):
@@ -157,15 +169,12 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
     this pass, ``dfsph.py``)."""
     n = x.shape[0]
     n_walls = wall_d.shape[0]
-    hs = 0.5 * h
-    eta2 = 0.01 * hs * hs
     do_st = sigma > 0.0
     tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0, dW/dr = 0) adds nothing, no branch
     # the viscosity models as loop constants, so the pair loop is branch-free and vectorises
     # (measured at 97k particles, 2 threads: 0.076 us per particle-step against 0.103 with
     # the branches, results equal to round-off)
-    av = 2.0 * m * alpha * c0 * hs if visc == VISC_ARTIFICIAL else 0.0
-    lam = 20.0 * nu * m if visc == VISC_LAMINAR else 0.0
+    av, lam, eta2 = viscosity_coefficients(visc, m, h, alpha, c0, nu)
     kelager = visc == VISC_KELAGER
     for i in prange(n):
         xi = x[i, 0]

@@ -4,8 +4,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sph_bullet.neighbors import (HashGrid, brute_force_neighbors, build_neighbor_list,
-                                  cell_hash, compute_keys, counting_sort, next_prime)
+from sph_bullet.neighbors import (PARTICLE_CHUNK, HashGrid, balanced_cell_chunks,
+                                  brute_force_neighbors, build_neighbor_list, cell_hash,
+                                  compute_keys, counting_sort, next_prime)
 
 
 def _sets(nbr, cnt):
@@ -147,7 +148,6 @@ def test_clearance_equals_brute_force(dense):
 def test_balanced_cell_chunks_split_the_particles_evenly(per_cell, per_chunk):
     """Runs of whole cells covering every cell once, each holding at least ``per_chunk``
     particles but for the last, and no more than ``per_chunk`` plus its last cell's count."""
-    from sph_bullet.neighbors import balanced_cell_chunks
     counts = np.array(per_cell, np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)])
     bounds = np.zeros(int(starts[-1]) // per_chunk + 2, np.int64)
@@ -162,7 +162,6 @@ def test_balanced_cell_chunks_split_the_particles_evenly(per_cell, per_chunk):
 def test_water_in_one_corner_of_the_box_is_shared_between_threads():
     """The dense build's runs hold equal particle counts when the particles fill one corner
     of their box (one thread took 99% of them with runs of equal cell counts)."""
-    from sph_bullet.neighbors import PARTICLE_CHUNK
     rng = np.random.default_rng(3)
     x = np.concatenate([rng.uniform(0.0, 0.3, (6000, 3)), [[1.0, 1.0, 1.0]]])
     g = HashGrid(x.shape[0], 0.05, 256)
@@ -171,7 +170,6 @@ def test_water_in_one_corner_of_the_box_is_shared_between_threads():
     g.build(x, dense=True)
     assert g.used_dense
     starts = g.spatial_start[: g.dense_cells + 1]
-    from sph_bullet.neighbors import balanced_cell_chunks
     m = balanced_cell_chunks(starts, PARTICLE_CHUNK, g.chunk_bounds)
     runs = starts[g.chunk_bounds[1: m + 1]] - starts[g.chunk_bounds[:m]]
     assert m >= x.shape[0] // PARTICLE_CHUNK - 1
