@@ -32,11 +32,11 @@ Fused passes (positions are fixed until the drift, so every pair sum of a step s
 ``dfsph_begin`` gives density, alpha, the divergence on v_t and the warm start's velocity
 change (which depends on x and k only, so it is added at the kick) in one pass over the pairs;
 the force pass returns the divergence its viscosity reads anyway, so the divergence solve's
-first convergence check costs no pass of its own; and the density solve's minimum second
-iteration needs no check after it when the one before met the tolerance. A step that converges
-at the minimum iterations makes 7 pair passes instead of 12 (the first pass, one divergence
-apply, the force pass, two density stiffness passes and two applies; peer dam break, 125k
-particles: see the README).
+check after its first iteration costs no pass of its own; and the density solve's minimum
+second iteration needs no check after it when the one before met the tolerance. A step that
+converges at the minimum iterations makes 7 pair passes instead of 12 (the first pass, one
+divergence apply, the force pass, two density stiffness passes and two applies; peer dam break,
+125k particles: see the README).
 
 Pair cache: the first pass also stores each pair's ``V W'(r)/r`` (float32, ``PAIR_CACHE``), and
 the later passes of the step (the force pass ``dfsph_forces``, every stiffness and apply pass)
@@ -59,6 +59,14 @@ from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_look
 # break at 0.04 m, 1.0 overshoots (jets at 14 m/s against 8, 1.5x the steps), 0.8 halves the
 # density iterations (6.0 -> 2.2) at the same step count, 0.5 saves less (4.4).
 WARM_START = 0.8
+
+# MIN_DIVERGENCE_ITERATIONS: the divergence solve makes at least this many iterations, then
+# goes on while the divergence exceeds its tolerance. One, as SPlisHSPlasH. In the peer dam break
+# v_t meets the tolerance at almost every step, and 0 saves the apply pass there (over the same
+# 0.1 s from t = 0.35 s, alternating in one process: 124-131 -> 111-116 ms per step, the same 85
+# steps), but over the whole second the splash grew: 1,030 steps against 740 (the fastest
+# particle faster) and 469 particles out of the tank against 132-159.
+MIN_DIVERGENCE_ITERATIONS = 1
 
 # PAIR_CACHE: the dtype of the per-pair ``V W'(r)/r`` that ``dfsph_begin`` stores for the
 # solves' stiffness and apply passes (positions are fixed until the drift, so it holds for the
@@ -361,15 +369,16 @@ class DFSPHSolver:
 
     def _divergence_solve(self, f, dt, err: float) -> tuple[int, bool]:
         """Iterate the divergence solve from the stiffness ``k`` and error ``err`` of the
-        step's first pass. The first convergence check is the force pass's divergence (the
-        usual case converges there, and the forces are then done); later checks are
-        stiffness passes. Returns (iterations, whether ``state.a`` holds the forces at the
-        final velocities)."""
+        step's first pass: at least MIN_DIVERGENCE_ITERATIONS, then until ``err`` meets the
+        tolerance. The check after the first iteration is the force pass's divergence (the
+        forces are then done); later checks are stiffness passes. Returns (iterations,
+        whether ``state.a`` holds the forces at the final velocities)."""
         P, s, t = self.params, f.state, f.timer
         tol = P.divergence_tolerance / dt
         it = 0
         fresh = False
-        while not ((err <= tol and it >= 1) or it >= P.max_iterations):
+        while not ((err <= tol and it >= MIN_DIVERGENCE_ITERATIONS)
+                   or it >= P.max_iterations):
             with t("pressure"):
                 self._apply(f, dt)
             it += 1

@@ -196,6 +196,31 @@ def _dfsph_tank_after_5_steps(**fluid):
     return sim, f, s, P, f.walls, s.n, s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
 
 
+def test_dfsph_divergence_solve_makes_its_minimum_then_iterates_while_over_tolerance(
+        monkeypatch):
+    """One divergence iteration when v_t meets the tolerance (still water: div = 0; the
+    minimum, as SPlisHSPlasH), more when it does not (a converging velocity field, div ~ 100 /s
+    against 1 /s allowed at dt = 1 ms: 3 iterations), none with MIN_DIVERGENCE_ITERATIONS = 0."""
+    import sph_bullet.dfsph as dfsph
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
+    x0, dt = s.x.copy(), 1e-3
+    s.v[:] = 0.0
+    f.step(dt)
+    assert f.pressure.iterations_divergence == 1
+    s.x[:] = x0
+    s.v[:] = -30.0 * (x0 - x0.mean(axis=0))
+    f.neighbors()
+    f.step(dt)
+    assert f.pressure.iterations_divergence >= 2
+    monkeypatch.setattr(dfsph, "MIN_DIVERGENCE_ITERATIONS", 0)
+    s.x[:] = x0
+    s.v[:] = 0.0
+    f.neighbors()
+    f.step(dt)
+    assert f.pressure.iterations_divergence == 0
+    sim.close()
+
+
 def test_dfsph_fused_first_pass_equals_the_separate_sums():
     """dfsph_begin (density, alpha, the pairs' divergence and the warm start's velocity change
     in one pass) against the separate kernels and the alpha formula, with walls, after a few
