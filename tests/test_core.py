@@ -199,25 +199,26 @@ def _dfsph_tank_after_5_steps(**fluid):
 def test_dfsph_divergence_solve_makes_its_minimum_then_iterates_while_over_tolerance(
         monkeypatch):
     """One divergence iteration when v_t meets the tolerance (still water: div = 0; the
-    minimum, as SPlisHSPlasH), more when it does not (a converging velocity field, div ~ 100 /s
-    against 1 /s allowed at dt = 1 ms: 3 iterations), none with MIN_DIVERGENCE_ITERATIONS = 0."""
+    minimum, as SPlisHSPlasH), more when it does not (a converging velocity field, compression
+    90 /s against 1 /s allowed at dt = 1 ms; 3 iterations measured), none with
+    MIN_DIVERGENCE_ITERATIONS = 0. Each case starts from the same positions, with the walls
+    queried and the neighbour lists built there."""
     import sph_bullet.dfsph as dfsph
     sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
     x0, dt = s.x.copy(), 1e-3
-    s.v[:] = 0.0
-    f.step(dt)
-    assert f.pressure.iterations_divergence == 1
-    s.x[:] = x0
-    s.v[:] = -30.0 * (x0 - x0.mean(axis=0))
-    f.neighbors()
-    f.step(dt)
-    assert f.pressure.iterations_divergence >= 2
+
+    def divergence_iterations(v):
+        s.x[:] = x0
+        s.v[:] = v
+        sim.colliders.query(s.x, sim.walls)
+        f.neighbors()
+        f.step(dt)
+        return f.pressure.iterations_divergence
+
+    assert divergence_iterations(0.0) == 1
+    assert divergence_iterations(-30.0 * (x0 - x0.mean(axis=0))) >= 2
     monkeypatch.setattr(dfsph, "MIN_DIVERGENCE_ITERATIONS", 0)
-    s.x[:] = x0
-    s.v[:] = 0.0
-    f.neighbors()
-    f.step(dt)
-    assert f.pressure.iterations_divergence == 0
+    assert divergence_iterations(0.0) == 0
     sim.close()
 
 
