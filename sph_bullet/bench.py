@@ -31,7 +31,10 @@ from .state import FluidState, sample_block
 
 
 def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3,
-            reorder=True, spacing=0.02):
+            reorder=True, spacing=0.02, half=True):
+    """Throughput of a block of ``particles`` falling freely; ``half``: half neighbour lists
+    where the solver has them (False: full lists, the baseline of ``benchmarks/core.py
+    --compare-lists``)."""
     old = numba.get_num_threads()
     if threads:
         numba.set_num_threads(threads)
@@ -44,6 +47,7 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         st = FluidState.from_positions(x, P.rest_density * spacing**3, P.rest_density)
         f = FluidSolver(P, st)
         f.reorder_particles = reorder
+        f.half_pairs = half
         t0 = time.perf_counter()
         f.step(f.plan()[0])
         first = time.perf_counter() - t0
@@ -59,7 +63,7 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         k = int(np.argsort(runs)[len(runs) // 2])
         return {"name": f"{preset}-{st.n}-{numba.get_num_threads()}t", "preset": preset,
                 "particles": int(st.n), "threads": numba.get_num_threads(), "steps": steps,
-                "repeats": repeats, "reorder": reorder,
+                "repeats": repeats, "reorder": reorder, "half_lists": f.grid.half,
                 "particle_steps_per_s": steps * st.n / med,
                 "us_per_particle_step": med * 1e6 / (steps * st.n),
                 "pairs_per_s": f.grid.pairs * steps / med, "first_step_s": first,

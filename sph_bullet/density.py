@@ -19,6 +19,7 @@ from __future__ import annotations
 from numba import njit, prange
 
 from .kernels import cubic, poly6, table_lookup, wendland
+from .neighbors import take
 
 DENS_POLY6 = 0
 DENS_CUBIC = 1
@@ -56,6 +57,33 @@ def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, rho):
         for c in range(n_walls):
             b += table_lookup(phi, wall_d[c, i], h)
         rho[i] = m * s + rho0 * b
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def summation_density_half(x, nbr, cnt, rows, m, h, kind, rho0, wall_d, phi, acc, rho):
+    """``summation_density`` over half lists: run ``c`` of ``rows`` (one per thread) adds each
+    pair's ``W_ij`` to its own row and to ``acc[c, j]`` (the runs' accumulators, (runs, n, 1)
+    zeros, left zero); then ``rho_i = m (W(0) + sum) + rho0 sum_c Phi``. Writes ``rho``."""
+    n_walls = wall_d.shape[0]
+    w0 = density_w(kind, 0.0, h)
+    for c in prange(rows.shape[0] - 1):
+        a = acc[c]
+        for i in range(rows[c], rows[c + 1]):
+            s = 0.0
+            for k in range(cnt[i]):
+                j = nbr[i, k]
+                rx = x[i, 0] - x[j, 0]
+                ry = x[i, 1] - x[j, 1]
+                rz = x[i, 2] - x[j, 2]
+                w = density_w(kind, rx * rx + ry * ry + rz * rz, h)
+                s += w
+                a[j, 0] += w
+            a[i, 0] += s
+    for i in prange(x.shape[0]):
+        b = 0.0
+        for c in range(n_walls):
+            b += table_lookup(phi, wall_d[c, i], h)
+        rho[i] = m * (w0 + take(acc, i, 0)) + rho0 * b
 
 
 @njit(parallel=True, cache=True, fastmath=True)

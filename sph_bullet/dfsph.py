@@ -51,8 +51,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .forces import VISC_MODEL, viscosity_coefficients, wcsph_forces
+from .forces import VISC_MODEL, viscosity_coefficients, wcsph_forces, wcsph_forces_half
 from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_lookup
+from .neighbors import take
 
 
 # The warm start applies this share of the last step's stiffness: measured on the peer dam
@@ -282,6 +283,216 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
         div[i] = dv
 
 
+# --- half lists (``neighbors.build_half_list_dense``): each pair once, its term scattered to j
+# (the runs' accumulators ``acc`` (runs, n, components), zeros, left zero; ``neighbors.take``).
+# ``V grad W_ji = -V grad W_ij``, and (v_i - v_j).grad W_ij is symmetric: j receives the same
+# density, squared gradient and divergence terms as i, and minus its gradient and pressure terms.
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def dfsph_begin_half(x, v, nbr, cnt, rows, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi,
+                     k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
+    """``dfsph_begin`` over half lists (``acc`` (runs, n, 9)); the self pair adds ``W(0)``."""
+    n_walls = wall_d.shape[0]
+    w0 = accurate_w(kind, 0.0, h)
+    tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
+    for c in prange(rows.shape[0] - 1):
+        A = acc[c]
+        for i in range(rows[c], rows[c + 1]):
+            ki = k_warm[i]
+            w = 0.0
+            sx = 0.0
+            sy = 0.0
+            sz = 0.0
+            sq = 0.0
+            dv = 0.0
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            for k in range(cnt[i]):
+                j = nbr[i, k]
+                rx = x[i, 0] - x[j, 0]
+                ry = x[i, 1] - x[j, 1]
+                rz = x[i, 2] - x[j, 2]
+                r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
+                wij = accurate_w(kind, r, h)
+                gw = vol * accurate_dwdr(kind, r, h) * inv
+                gw_pair[i, k] = gw
+                gx = gw * rx
+                gy = gw * ry
+                gz = gw * rz
+                g2 = gx * gx + gy * gy + gz * gz
+                d = gx * (v[i, 0] - v[j, 0]) + gy * (v[i, 1] - v[j, 1]) + gz * (v[i, 2] - v[j, 2])
+                kk = ki + k_warm[j]
+                w += wij
+                sx += gx
+                sy += gy
+                sz += gz
+                sq += g2
+                dv += d
+                ax += kk * gx
+                ay += kk * gy
+                az += kk * gz
+                A[j, 0] += wij
+                A[j, 1] -= gx
+                A[j, 2] -= gy
+                A[j, 3] -= gz
+                A[j, 4] += g2
+                A[j, 5] += d
+                A[j, 6] -= kk * gx
+                A[j, 7] -= kk * gy
+                A[j, 8] -= kk * gz
+            A[i, 0] += w
+            A[i, 1] += sx
+            A[i, 2] += sy
+            A[i, 3] += sz
+            A[i, 4] += sq
+            A[i, 5] += dv
+            A[i, 6] += ax
+            A[i, 7] += ay
+            A[i, 8] += az
+    for i in prange(x.shape[0]):
+        ki = k_warm[i]
+        sx = take(acc, i, 1)
+        sy = take(acc, i, 2)
+        sz = take(acc, i, 3)
+        b = 0.0
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        for c in range(n_walls):
+            d = wall_d[c, i]
+            b += table_lookup(phi, d, h)
+            if d < h:
+                s = table_lookup(dphi, d, h)
+                gx += s * wall_n[c, i, 0]
+                gy += s * wall_n[c, i, 1]
+                gz += s * wall_n[c, i, 2]
+        rho[i] = m * (w0 + take(acc, i, 0)) + rho0 * b
+        den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
+            + (sz + 2.0 * gz) * (sz + gz) + take(acc, i, 4)
+        alpha[i] = 1.0 / den if den > 1e-9 else 0.0
+        div[i] = take(acc, i, 5)
+        dv_warm[i, 0] = -dt * (take(acc, i, 6) + 2.0 * ki * gx)
+        dv_warm[i, 1] = -dt * (take(acc, i, 7) + 2.0 * ki * gy)
+        dv_warm[i, 2] = -dt * (take(acc, i, 8) + 2.0 * ki * gz)
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def dfsph_stiffness_half(x, v, nbr, cnt, rows, gw_pair, h, rho_n, alpha, wall_d, wall_n, wall_v,
+                         dphi, dt, density_mode, acc, k_out):
+    """``dfsph_stiffness`` over half lists (``acc`` (runs, n, 1)); returns the mean error."""
+    n = x.shape[0]
+    for c in prange(rows.shape[0] - 1):
+        A = acc[c]
+        for i in range(rows[c], rows[c + 1]):
+            div = 0.0
+            for k in range(cnt[i]):
+                j = nbr[i, k]
+                d = gw_pair[i, k] * ((v[i, 0] - v[j, 0]) * (x[i, 0] - x[j, 0])
+                                     + (v[i, 1] - v[j, 1]) * (x[i, 1] - x[j, 1])
+                                     + (v[i, 2] - v[j, 2]) * (x[i, 2] - x[j, 2]))
+                div += d
+                A[j, 0] += d
+            A[i, 0] += div
+    total = 0.0
+    for i in prange(n):
+        div = take(acc, i, 0) + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
+        err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
+        k_out[i] = kk
+        total += err
+    return total / max(n, 1)
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def dfsph_apply_half(x, v, nbr, cnt, rows, gw_pair, h, k_in, wall_d, wall_n, dphi, dt, acc):
+    """``dfsph_apply`` over half lists (``acc`` (runs, n, 3)); updates v."""
+    n_walls = wall_d.shape[0]
+    for c in prange(rows.shape[0] - 1):
+        A = acc[c]
+        for i in range(rows[c], rows[c + 1]):
+            ki = k_in[i]
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            for k in range(cnt[i]):
+                j = nbr[i, k]
+                gw = (ki + k_in[j]) * gw_pair[i, k]
+                fx = gw * (x[i, 0] - x[j, 0])
+                fy = gw * (x[i, 1] - x[j, 1])
+                fz = gw * (x[i, 2] - x[j, 2])
+                ax += fx
+                ay += fy
+                az += fz
+                A[j, 0] -= fx
+                A[j, 1] -= fy
+                A[j, 2] -= fz
+            A[i, 0] += ax
+            A[i, 1] += ay
+            A[i, 2] += az
+    for i in prange(x.shape[0]):
+        ki = k_in[i]
+        ax = take(acc, i, 0)
+        ay = take(acc, i, 1)
+        az = take(acc, i, 2)
+        if ki != 0.0:
+            for c in range(n_walls):
+                d = wall_d[c, i]
+                if d < h:
+                    s = 2.0 * ki * table_lookup(dphi, d, h)
+                    ax += s * wall_n[c, i, 0]
+                    ay += s * wall_n[c, i, 1]
+                    az += s * wall_n[c, i, 2]
+        v[i, 0] -= dt * ax
+        v[i, 1] -= dt * ay
+        v[i, 2] -= dt * az
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def dfsph_forces_half(x, v, rho, nbr, cnt, rows, gw_pair, inv_vol, av, lam, eta2, g, acc, a,
+                      div):
+    """``dfsph_forces`` over half lists (``acc`` (runs, n, 4)). Writes a, div."""
+    for c in prange(rows.shape[0] - 1):
+        A = acc[c]
+        for i in range(rows[c], rows[c + 1]):
+            ri = rho[i]
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            dv = 0.0
+            for k in range(cnt[i]):
+                j = nbr[i, k]
+                rx = x[i, 0] - x[j, 0]
+                ry = x[i, 1] - x[j, 1]
+                rz = x[i, 2] - x[j, 2]
+                gw = gw_pair[i, k]
+                vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry \
+                    + (v[i, 2] - v[j, 2]) * rz
+                d = gw * vr
+                cc = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
+                    (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
+                fx = cc * rx
+                fy = cc * ry
+                fz = cc * rz
+                ax += fx
+                ay += fy
+                az += fz
+                dv += d
+                A[j, 0] -= fx
+                A[j, 1] -= fy
+                A[j, 2] -= fz
+                A[j, 3] += d
+            A[i, 0] += ax
+            A[i, 1] += ay
+            A[i, 2] += az
+            A[i, 3] += dv
+    for i in prange(x.shape[0]):
+        a[i, 0] = take(acc, i, 0) + g[0]
+        a[i, 1] = take(acc, i, 1) + g[1]
+        a[i, 2] = take(acc, i, 2) + g[2]
+        div[i] = take(acc, i, 3)
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def kick(v, a, dv, dt):
     """v += dt a + dv."""
@@ -329,21 +540,30 @@ class DFSPHSolver:
             self.div = np.zeros(n)
             self.rho2 = np.zeros(n)
             self.dv_warm = np.zeros((n, 3))
-        if self.gw_pair.shape != f.grid.nbr.shape:  # the grid's capacity can grow
-            self.gw_pair = np.zeros(f.grid.nbr.shape, PAIR_CACHE)
+        nbr = f.grid.hnbr if f.grid.half else f.grid.nbr
+        if self.gw_pair.shape != nbr.shape:  # the lists' width can grow
+            self.gw_pair = np.zeros(nbr.shape, PAIR_CACHE)
         return self
 
     def _apply(self, f, dt):
         """Apply the stiffness ``k`` to the velocities; count it in ``k_acc``."""
-        P, s = self.params, f.state
-        dfsph_apply(s.x, s.v, f.grid.nbr, f.grid.cnt, self.gw_pair, P.h, self.k, f.walls.ds,
-                    f.walls.g, f.dphi, dt)
+        P, s, G = self.params, f.state, f.grid
+        if G.half:
+            dfsph_apply_half(s.x, s.v, G.hnbr, G.hcnt, G.rows, self.gw_pair, P.h, self.k,
+                             f.walls.ds, f.walls.g, f.dphi, dt, G.scatter(3))
+        else:
+            dfsph_apply(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.k, f.walls.ds,
+                        f.walls.g, f.dphi, dt)
         self.k_acc += self.k  # what was applied (the last, unapplied k is not counted)
 
     def _stiffness(self, f, dt, density_mode: bool) -> float:
         """One pass over the pairs: the divergence on the current v, ``k``; the mean error."""
-        P, s = self.params, f.state
-        return dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, self.gw_pair, P.h, self.rho_n,
+        P, s, G = self.params, f.state, f.grid
+        if G.half:
+            return dfsph_stiffness_half(s.x, s.v, G.hnbr, G.hcnt, G.rows, self.gw_pair, P.h,
+                                        self.rho_n, self.alpha, f.walls.ds, f.walls.g, f.walls.v,
+                                        f.dphi, dt, density_mode, G.scatter(1), self.k)
+        return dfsph_stiffness(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.rho_n,
                                self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
                                density_mode, self.k)
 
@@ -351,19 +571,30 @@ class DFSPHSolver:
         """Non-pressure accelerations into ``state.a``; the pairs' divergence (times the
         particle volume) into ``f.div``. From the pair cache (``dfsph_forces``), or, with
         surface tension or Kelager's viscosity, the WCSPH force pass with p = 0."""
-        P, s = self.params, f.state
+        P, s, G = self.params, f.state, f.grid
         vol = s.mass / P.rest_density
-        if P.surface_tension > 0.0 or P.viscosity_model == "kelager":
-            wcsph_forces(s.x, s.v, s.rho, self.zero_p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
-                         KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
-                         P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
-                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
+        kind, visc = KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model]
+        if (P.surface_tension > 0.0 or P.viscosity_model == "kelager") and G.half:
+            wcsph_forces_half(s.x, s.v, s.rho, self.zero_p, G.hnbr, G.hcnt, G.rows, s.mass, P.h,
+                              kind, visc, P.alpha, P.c0, P.viscosity / P.rest_density, f.g,
+                              P.rest_density, f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a,
+                              f.div)
+            f.div *= vol
+        elif P.surface_tension > 0.0 or P.viscosity_model == "kelager":
+            wcsph_forces(s.x, s.v, s.rho, self.zero_p, G.nbr, G.cnt, s.mass, P.h, kind, visc,
+                         P.alpha, P.c0, P.viscosity / P.rest_density, P.surface_tension,
+                         P.surface_threshold, f.g, P.rest_density, f.walls.ds, f.walls.g,
+                         f.dphi, s.a, f.div)
             f.div *= vol
         else:
-            av, lam, eta2 = viscosity_coefficients(VISC_MODEL[P.viscosity_model], s.mass, P.h,
-                                                   P.alpha, P.c0, P.viscosity / P.rest_density)
-            dfsph_forces(s.x, s.v, s.rho, f.grid.nbr, f.grid.cnt, self.gw_pair, 1.0 / vol, av,
-                         lam, eta2, f.g, s.a, f.div)
+            av, lam, eta2 = viscosity_coefficients(visc, s.mass, P.h, P.alpha, P.c0,
+                                                   P.viscosity / P.rest_density)
+            if G.half:
+                dfsph_forces_half(s.x, s.v, s.rho, G.hnbr, G.hcnt, G.rows, self.gw_pair,
+                                  1.0 / vol, av, lam, eta2, f.g, G.scatter(4), s.a, f.div)
+            else:
+                dfsph_forces(s.x, s.v, s.rho, G.nbr, G.cnt, self.gw_pair, 1.0 / vol, av, lam,
+                             eta2, f.g, s.a, f.div)
         f.wall_hydrostatic(s.a)
         f.wall_viscosity(s.a)
 
@@ -431,9 +662,16 @@ class DFSPHSolver:
         else:
             warm[:] = 0.0
         with t("density"):
-            dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density,
-                        f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha,
-                        self.div, self.dv_warm, self.gw_pair)
+            G = f.grid
+            if G.half:
+                dfsph_begin_half(s.x, s.v, G.hnbr, G.hcnt, G.rows, s.mass, vol, P.h, kind,
+                                 P.rest_density, f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt,
+                                 G.scatter(9), s.rho, self.alpha, self.div, self.dv_warm,
+                                 self.gw_pair)
+            else:
+                dfsph_begin(s.x, s.v, G.nbr, G.cnt, s.mass, vol, P.h, kind, P.rest_density,
+                            f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha,
+                            self.div, self.dv_warm, self.gw_pair)
             np.divide(s.rho, P.rest_density, out=self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,

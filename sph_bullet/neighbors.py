@@ -17,11 +17,22 @@ The neighbour list has a fixed capacity per particle (``nbr`` of shape (N, K), `
 a particle with more neighbours sets ``overflow[0]`` and the caller raises in Python (jax-md
 style: never raise inside njit code). Each list includes the particle itself (density with
 self, report sec. 3.1). ``brute_force_neighbors`` is the O(n^2) reference of the tests.
+
+Half lists (``build_half_list_dense``, the default of the wcsph and dfsph solvers without
+surface tension): each pair within h once, self left out, so a pair pass evaluates a pair once
+for both particles. Numba's CPU ``prange`` has no atomic add, so the passes split the rows into
+one contiguous run per thread (``row_chunks``); run c adds i's terms in registers and scatters
+j's into its own accumulator ``acc[c, j]`` (``HashGrid.scatter``: (runs, n, components)
+float64, 8 bytes a component per thread and particle), and a per-particle pass sums the runs
+(``take``). The sums are the full lists' to round-off, in an order that depends on the thread
+count. ``HashGrid.deg`` keeps each particle's full count (the time step's free particles, the
+capacity check).
 """
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -106,17 +117,20 @@ def _scratch(size):
 
 
 @njit(cache=True, inline="always")
-def _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel):
-    """The candidates within ``sqrt(h2)`` of (xi, yi, zi) into ``sel``; returns their count.
-    Two passes: distances (vectorised), then a branch-free compaction."""
-    for q in range(nc):
-        rx = xi - cxs[q]
-        ry = yi - cys[q]
-        rz = zi - czs[q]
+def _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel, q0=0):
+    """The candidates ``q0:nc`` within ``sqrt(h2)`` of (xi, yi, zi) into ``sel``; returns their
+    count. Two passes: distances (vectorised), then a branch-free compaction. ``r2s`` is
+    indexed from 0 whatever ``q0`` (an offset start in it kept the half build from
+    vectorising: 13.8 against 12.1 ms)."""
+    m = nc - q0
+    for q in range(m):
+        rx = xi - cxs[q0 + q]
+        ry = yi - cys[q0 + q]
+        rz = zi - czs[q0 + q]
         r2s[q] = rx * rx + ry * ry + rz * rz
     k = 0
-    for q in range(nc):
-        sel[k] = cid[q]
+    for q in range(m):
+        sel[k] = cid[q0 + q]
         k += r2s[q] < h2
     return k
 
@@ -336,6 +350,116 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
                 _store(i, sel, k, nbr, cnt, overflow)
 
 
+@njit(parallel=True, cache=True, fastmath=True)
+def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, incoming, overflow):
+    """Half neighbour lists: every pair within h once, self excluded (``build_neighbor_list_dense``
+    lists it twice and self too), for the pair passes that compute a pair once for both
+    particles and scatter to j (``take``).
+
+    A particle of cell C lists the particles of the 13 cells ahead of C, (dz, dy, dx) > 0 in
+    that order (the 9 of the row-plane above, the 3 of the row ahead in y, the next cell in x),
+    and those of C after it. In dense cell order C and the next cell in x are one contiguous
+    range that starts at C's first particle, so particle ``i`` of C tests that range from
+    ``i + 1`` on. ``overflow[0]``: the longest list asked for, when over the width of ``nbr``.
+
+    The cell runs ``bounds`` are dealt out in ``incoming.shape[0]`` contiguous groups, one per
+    thread; group ``g`` counts how often each particle is listed into ``incoming[g]`` (zeros),
+    for ``half_degree``.
+    """
+    h2 = h * h
+    nx = box[3]
+    ny = box[4]
+    nz = box[5]
+    nty = (ny + TILE - 1) // TILE
+    groups = incoming.shape[0]
+    runs = bounds.shape[0] - 1
+    for gr in prange(groups):
+        seen = incoming[gr]
+        size = 512
+        cid, cxs, cys, czs, r2s, sel = _scratch(size)
+        for L in range(bounds[gr * runs // groups], bounds[(gr + 1) * runs // groups]):
+            i0 = cell_start[L]
+            i1 = cell_start[L + 1]
+            if i1 == i0:
+                continue
+            cx = L % nx
+            cy, cz = _row_yz(L // nx, nty)
+            x0 = max(cx - 1, 0)
+            x1 = min(cx + 1, nx - 1)
+            total = 0
+            for q in range(2):  # counted, then gathered
+                nc = 0
+                for z in range(cz, min(cz + 2, nz)):
+                    for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                        if z == cz and y < cy:
+                            continue
+                        row = _row(y, z, nty) * nx
+                        j0 = i0 if (z == cz and y == cy) else cell_start[row + x0]
+                        j1 = cell_start[row + x1 + 1]
+                        if q == 0:
+                            total += j1 - j0
+                            continue
+                        for j in range(j0, j1):
+                            cid[nc] = j
+                            cxs[nc] = x[j, 0]
+                            cys[nc] = x[j, 1]
+                            czs[nc] = x[j, 2]
+                            nc += 1
+                if q == 0 and total > size:
+                    size = 2 * total
+                    cid, cxs, cys, czs, r2s, sel = _scratch(size)
+            for i in range(i0, i1):
+                k = _select(x[i, 0], x[i, 1], x[i, 2], cid, cxs, cys, czs, nc, h2, r2s, sel,
+                            i - i0 + 1)
+                _store(i, sel, k, nbr, cnt, overflow)
+                for q in range(k):
+                    seen[sel[q]] += 1
+
+
+@njit(parallel=True, cache=True)
+def half_degree(cnt, incoming, deg):
+    """``deg[i]``: particle i's neighbours in the full sense, self included (1 + its half list +
+    the lists it appears in, ``incoming`` of ``build_half_list_dense``, left zero)."""
+    for i in prange(cnt.shape[0]):
+        d = 1 + cnt[i]
+        for c in range(incoming.shape[0]):
+            d += incoming[c, i]
+            incoming[c, i] = 0
+        deg[i] = d
+
+
+@njit(cache=True)
+def row_chunks(cnt, bounds):
+    """Split the rows of a half list into ``bounds.shape[0] - 1`` contiguous runs of about
+    equal work (pairs plus a few per row): run ``c`` is rows ``bounds[c]:bounds[c + 1]``."""
+    n = cnt.shape[0]
+    m = bounds.shape[0] - 1
+    total = 0.0
+    for i in range(n):
+        total += cnt[i] + 4.0
+    bounds[0] = 0
+    c = 1
+    acc = 0.0
+    for i in range(n):
+        acc += cnt[i] + 4.0
+        while c < m and acc >= total * c / m:
+            bounds[c] = i + 1
+            c += 1
+    while c <= m:
+        bounds[c] = n
+        c += 1
+
+
+@njit(cache=True, inline="always")
+def take(acc, i, d):
+    """``sum_c acc[c, i, d]`` over the runs of a scatter pass, zeroing them for the next pass."""
+    s = 0.0
+    for c in range(acc.shape[0]):
+        s += acc[c, i, d]
+        acc[c, i, d] = 0.0
+    return s
+
+
 @njit(cache=True, inline="always")
 def _nearer(x, i, j, best2):
     rx = x[i, 0] - x[j, 0]
@@ -418,9 +542,17 @@ class NeighborOverflow(RuntimeError):
 
 
 class HashGrid:
-    """The spatial hash and neighbour list with their buffers (reused from step to step)."""
+    """The spatial hash and neighbour lists with their buffers (reused from step to step).
+
+    After ``build``: ``nbr``/``cnt`` the full lists (self included), or with ``half``
+    (``build(half=True)`` on dense cell order) ``hnbr``/``hcnt`` the half lists (each pair
+    once, self excluded), ``rows`` their split into one run per thread and ``scatter(c)``
+    the per-run accumulators of the passes that scatter to j. Either way ``deg`` (n,) is each
+    particle's neighbour count in the full sense, self included.
+    """
 
     MAX_CAPACITY = 1024
+    HALF_WIDTH = 0.6  # the half lists' first row width, as a share of the capacity (grows)
 
     def __init__(self, n: int, h: float, capacity: int, grow: bool = False):
         """``grow``: on overflow, reallocate with room for the densest particle (up to
@@ -442,8 +574,16 @@ class HashGrid:
         self.chunk_bounds = np.zeros(n // PARTICLE_CHUNK + 2, np.int64)
         self.dense_cells = -1
         self.used_dense = False
-        self.nbr = np.empty((n, self.capacity), np.int32)
+        self.half = False
+        # full lists, allocated at the first full build (a half-list solver never needs them)
+        self.nbr = np.empty((0, self.capacity), np.int32)
         self.cnt = np.zeros(n, np.int32)
+        self.hnbr = np.empty((0, 0), np.int32)
+        self.hcnt = np.zeros(n, np.int32)
+        self.deg = self.cnt
+        self.rows = np.zeros(2, np.int64)
+        self._acc = np.zeros(0)
+        self._acc_deg = np.zeros((0, n), np.int32)
         self.overflow = np.zeros(1, np.int64)
 
     def spatial_order(self, x):
@@ -468,14 +608,22 @@ class HashGrid:
         counting_sort(self.keys, self.cell_start, self.order)
         return self.order
 
-    def build(self, x, dense: bool = False):
+    def build(self, x, dense: bool = False, half: bool = False):
         """Neighbour lists of the particles at ``x``.
 
         ``dense``: ``x`` was just put into the order of ``spatial_order`` (and that order was
         dense), so the dense cell ranges serve; otherwise the report's hash table is built.
+        ``half``: half lists (``build_half_list_dense``) where the order is dense; ``half``
+        afterwards says which were built (the hash table gives full lists).
         """
         self.overflow[0] = 0
         self.used_dense = bool(dense and self.dense_cells >= 0)
+        self.half = bool(half and self.used_dense)
+        if self.half:
+            return self._build_half(x)
+        if self.nbr.shape[0] != self.n:
+            self.nbr = np.empty((self.n, self.capacity), np.int32)
+        self.deg = self.cnt
         if self.used_dense:
             starts = self.spatial_start[: self.dense_cells + 1]
             m = balanced_cell_chunks(starts, PARTICLE_CHUNK, self.chunk_bounds)
@@ -485,19 +633,68 @@ class HashGrid:
             self.sort(x)
             build_neighbor_list(x, self.h, self.n_h, self.cell_start, self.order, self.nbr,
                                 self.cnt, self.overflow)
-        if self.overflow[0] > 0 and self.grow and self.overflow[0] <= self.MAX_CAPACITY:
-            need = int(self.overflow[0])
-            self.capacity = min(self.MAX_CAPACITY, max(2 * self.capacity, need + need // 4))
+        if self._overflowed(int(self.overflow[0])):
             self.nbr = np.empty((self.n, self.capacity), np.int32)
+            return self.build(x, dense)
+
+    def _overflowed(self, need: int, stacklevel: int = 4) -> bool:
+        """``need`` neighbours (0: none over) against the capacity: False when they fit;
+        True once the capacity has grown for them (``grow``, one warning); else raises."""
+        if need <= 0:
+            return False
+        if self.grow and need <= self.MAX_CAPACITY:
+            self.capacity = min(self.MAX_CAPACITY, max(2 * self.capacity, need + need // 4))
             import warnings
             warnings.warn(f"a particle has {need} neighbours (over-compressed fluid): neighbour "
-                          f"capacity raised to {self.capacity}", RuntimeWarning, stacklevel=3)
-            return self.build(x, dense)
-        if self.overflow[0] > 0:
-            raise NeighborOverflow(
-                f"a particle has {int(self.overflow[0])} neighbours, more than the capacity "
-                f"fluid.max_neighbors = {self.capacity}: the fluid is over-compressed "
-                f"(raise max_neighbors or lower the time step)")
+                          f"capacity raised to {self.capacity}", RuntimeWarning,
+                          stacklevel=stacklevel)
+            return True
+        raise NeighborOverflow(
+            f"a particle has {need} neighbours, more than the capacity "
+            f"fluid.max_neighbors = {self.capacity}: the fluid is over-compressed "
+            f"(raise max_neighbors or lower the time step)")
+
+    def _build_half(self, x):
+        n = self.n
+        width = self.hnbr.shape[1]
+        if self.hnbr.shape[0] != n or width == 0:
+            width = max(8, int(self.HALF_WIDTH * self.capacity))
+            self.hnbr = np.empty((n, width), np.int32)
+        runs = numba.get_num_threads()
+        if self._acc_deg.shape != (runs, n):
+            self._acc_deg = np.zeros((runs, n), np.int32)
+        starts = self.spatial_start[: self.dense_cells + 1]
+        m = balanced_cell_chunks(starts, PARTICLE_CHUNK, self.chunk_bounds)
+        build_half_list_dense(x, self.h, self.box, starts, self.chunk_bounds[: m + 1],
+                              self.hnbr, self.hcnt, self._acc_deg, self.overflow)
+        need = int(self.overflow[0])
+        if need > 0:
+            # a row longer than the width: widen it silently (the capacity counts full
+            # neighbours, checked below), unless the row alone is over the capacity
+            if need + 1 > self.capacity:
+                self._overflowed(need + 1, stacklevel=5)
+            self.hnbr = np.empty((n, min(need + need // 4, self.MAX_CAPACITY)), np.int32)
+            self.overflow[0] = 0
+            self._acc_deg[:] = 0
+            return self._build_half(x)
+        if self.rows.shape[0] != runs + 1:
+            self.rows = np.zeros(runs + 1, np.int64)
+        row_chunks(self.hcnt, self.rows)
+        if self.deg is self.cnt or self.deg.shape[0] != n:
+            self.deg = np.zeros(n, np.int32)
+        half_degree(self.hcnt, self._acc_deg, self.deg)
+        most = int(self.deg.max()) if n else 0
+        if most > self.capacity:
+            self._overflowed(most, stacklevel=5)  # raises, or raises the capacity (the
+            # half lists hold them all already)
+
+    def scatter(self, components: int):
+        """Zeroed accumulators (runs, n, components) of a scatter pass over the half lists;
+        the pass leaves them zero (``take``)."""
+        size = (self.rows.shape[0] - 1) * self.n * components
+        if self._acc.shape[0] < size:
+            self._acc = np.zeros(size)
+        return self._acc[:size].reshape(self.rows.shape[0] - 1, self.n, components)
 
     def clearance(self, x, idx, reach: float, out):
         """Distance from each particle ``idx[q]`` to its nearest other particle, capped at
@@ -510,4 +707,5 @@ class HashGrid:
 
     @property
     def pairs(self) -> int:
-        return int(self.cnt.sum())
+        """Neighbour pairs as the full lists count them (each pair twice, self once)."""
+        return int(self.deg.sum())

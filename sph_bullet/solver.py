@@ -24,8 +24,10 @@ import warnings
 
 import numpy as np
 
-from .density import DENSITY_KERNEL, linear_eos, summation_density, tait_eos
-from .forces import VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, wcsph_forces
+from .density import (DENSITY_KERNEL, linear_eos, summation_density,
+                      summation_density_half, tait_eos)
+from .forces import (VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, wcsph_forces,
+                     wcsph_forces_half)
 from .integrate import (euler_step, fast_free, free_allowance, leapfrog_step, max_norms,
                         split_speeds, stable_dt)
 from .kernels import KERNEL_NAMES, wall_moment_table, wall_tables, wall_viscosity_table
@@ -47,8 +49,7 @@ class SeedSolver:
     def advance(self, f: "FluidSolver", dt: float):
         P, s, t = f.params, f.state, f.timer
         with t("density"):
-            summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
-                              P.rest_density, f.walls.ds, f.phi, s.rho)
+            f.density()
         with t("pressure"):
             linear_eos(s.rho, P.rest_density, P.gas_constant, s.p)
         with t("forces"):
@@ -67,17 +68,23 @@ class WCSPHSolver:
         self.sound = params.c0
 
     def advance(self, f: "FluidSolver", dt: float):
-        P, s, t = f.params, f.state, f.timer
+        P, s, t, G = f.params, f.state, f.timer, f.grid
         with t("density"):
-            summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind,
-                              P.rest_density, f.walls.ds, f.phi, s.rho)
+            f.density()
         with t("pressure"):
             tait_eos(s.rho, P.rest_density, P.stiffness, P.gamma, P.clamp_negative_pressure, s.p)
         with t("forces"):
-            wcsph_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
-                         KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha, P.c0,
-                         P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold,
-                         f.g, P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
+            if G.half:
+                wcsph_forces_half(s.x, s.v, s.rho, s.p, G.hnbr, G.hcnt, G.rows, s.mass, P.h,
+                                  KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha,
+                                  P.c0, P.viscosity / P.rest_density, f.g, P.rest_density,
+                                  f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
+            else:
+                wcsph_forces(s.x, s.v, s.rho, s.p, G.nbr, G.cnt, s.mass, P.h,
+                             KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha,
+                             P.c0, P.viscosity / P.rest_density, P.surface_tension,
+                             P.surface_threshold, f.g, P.rest_density, f.walls.ds, f.walls.g,
+                             f.dphi, s.a, f.div)
             f.wall_hydrostatic(s.a)
             f.wall_viscosity(s.a)
         f.integrate(dt)
@@ -134,6 +141,10 @@ class FluidSolver:
         self._si = np.empty(state.n, np.int64)
         self.substep_warned = False
         self.reorder_particles = True  # cell order every step (measured in benchmarks/core.py)
+        # half lists (each pair once, scattered to j) where every pair pass of the solver
+        # has a half-list form: wcsph and dfsph without surface tension (measured: README)
+        self.half_supported = params.preset != "seed" and params.surface_tension == 0.0
+        self.half_pairs = self.half_supported  # off: full lists (the reference; tests)
         self.search = params.neighbor_search
         self.extra_arrays: list[np.ndarray] = []  # solver-owned per-particle arrays to reorder
         self._fresh = False  # neighbour lists built for the current positions (by ``plan``)
@@ -158,7 +169,8 @@ class FluidSolver:
         with self.timer("neighbors"):
             if self.reorder_particles:
                 self.reorder(self.grid.spatial_order(s.x))
-            self.grid.build(s.x, dense=self.reorder_particles and self.search == "cells")
+            self.grid.build(s.x, dense=self.reorder_particles and self.search == "cells",
+                            half=self.half_pairs and self.half_supported)
         self._fresh = True
 
     def current_neighbors(self):
@@ -184,6 +196,16 @@ class FluidSolver:
         s.ids, self._si = self._si, s.ids
         if self.walls.count:
             self.walls.reorder(order, self._s1, self._s3)
+
+    def density(self):
+        """Summation density (with self and walls) into ``state.rho``, over the lists built."""
+        P, s, G = self.params, self.state, self.grid
+        if G.half:
+            summation_density_half(s.x, G.hnbr, G.hcnt, G.rows, s.mass, P.h, self.dens_kind,
+                                   P.rest_density, self.walls.ds, self.phi, G.scatter(1), s.rho)
+        else:
+            summation_density(s.x, G.nbr, G.cnt, s.mass, P.h, self.dens_kind, P.rest_density,
+                              self.walls.ds, self.phi, s.rho)
 
     def wall_hydrostatic(self, a):
         """Add the hydrostatic part of the walls' mirrored pressure to ``a`` (when on)."""
@@ -222,7 +244,7 @@ class FluidSolver:
         P, s = self.params, self.state
         self.current_neighbors()
         v_max, a_max = max_norms(s.v, s.a)
-        v_bound, v_free = split_speeds(s.v, self.grid.cnt, self.walls.d, P.h)
+        v_bound, v_free = split_speeds(s.v, self.grid.deg, self.walls.d, P.h)
         move = self.pressure.max_displacement
         dt = stable_dt(P.h, P.radius, self.pressure.sound, P.viscosity / P.rest_density,
                        v_max, a_max if s.steps else float(np.linalg.norm(self.g)), P.cfl,
@@ -237,7 +259,7 @@ class FluidSolver:
         P, s = self.params, self.state
         if self._free_idx.shape[0] != s.n:
             self._free_idx = np.empty(s.n, np.int64)
-        k = fast_free(s.v, self.grid.cnt, self.walls.d, P.h, v_cut, self._free_idx)
+        k = fast_free(s.v, self.grid.deg, self.walls.d, P.h, v_cut, self._free_idx)
         self.free_checked = k
         if k == 0:
             return math.inf

@@ -36,6 +36,21 @@ def test_measure_counts_particles_pairs_and_phases():
     assert total == pytest.approx(r["us_per_particle_step"], rel=0.25)
 
 
+def test_half_and_full_lists_count_the_same_pairs_and_compare_in_one_process(capsys):
+    a = bench.measure(2000, "dfsph", steps=2, repeats=1, half=False)
+    b = bench.measure(2000, "dfsph", steps=2, repeats=1)
+    assert b["half_lists"] and not a["half_lists"]
+    assert a["pairs_per_particle"] == b["pairs_per_particle"]  # the full sense, both ways
+    import sys
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import core
+    out = core.main(["--particles", "2000", "--steps", "2", "--repeats", "2",
+                     "--compare-lists", "--json"])
+    assert len(out["ratios"]) == 2 and all(q > 0 for q in out["ratios"])
+    assert out["median_ratio"] == pytest.approx(sum(out["ratios"]) / 2)
+    assert '"median_ratio"' in capsys.readouterr().out.strip().splitlines()[-1]
+
+
 def test_collisions_cached_mode_queries_pybullet_less():
     rows = bench.collisions(os.path.join(ROOT, "scenes", "obstacles.toml"), steps=2)
     by = {r["mode"]: r for r in rows}

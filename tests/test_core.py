@@ -25,6 +25,7 @@ def _random_cloud(preset, seed=0):
     f = _solver(preset, jitter=0.3, seed=seed)
     rng = np.random.default_rng(seed + 1)
     f.state.v[:] = rng.normal(0, 0.5, f.state.v.shape)
+    f.half_pairs = False  # the full lists the full-list kernels below read
     f.neighbors()
     s, P = f.state, f.params
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, DENSITY_KERNEL[P.kernel],
@@ -82,9 +83,8 @@ def test_isolated_particle_free_fall(integrator):
 def test_interior_density_at_rest(preset, kernel, tol):
     f = _solver(preset, hi=(0.3, 0.3, 0.3), kernel=kernel)
     f.neighbors()
+    f.density()
     s, P = f.state, f.params
-    summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, DENSITY_KERNEL[P.kernel],
-                      P.rest_density, f.walls.d, f.phi, s.rho)
     inner = np.all(np.abs(s.x - 0.15) < 0.15 - P.h - 1e-9, axis=1)
     assert inner.sum() > 10
     err = np.abs(s.rho[inner] / P.rest_density - 1.0)
@@ -192,6 +192,7 @@ def _dfsph_tank_after_5_steps(**fluid):
         sim.step()
     f, s, P = sim.fluid, sim.state, sim.params
     sim.colliders.query(s.x, sim.walls)
+    f.half_pairs = False  # full lists: the full-list kernels are the tests' reference
     f.neighbors()
     return sim, f, s, P, f.walls, s.n, s.mass / P.rest_density, KERNEL_NAMES[P.kernel]
 

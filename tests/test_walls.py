@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from sph_bullet import kernels as K
-from sph_bullet.density import summation_density
 from sph_bullet.validate import _tank_sim
 
 S = 1.0
@@ -44,8 +43,7 @@ def tank():
     s, f = sim.state, sim.fluid
     sim.colliders.query(s.x, sim.walls)
     f.neighbors()
-    summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, sim.params.h, f.dens_kind,
-                      sim.params.rest_density, f.walls.ds, f.phi, s.rho)
+    f.density()
     yield sim, sp
     sim.close()
 
