@@ -1,7 +1,8 @@
 """Side by side with SPlisHSPlasH: its DamBreakModel (``scenes/peer_dam_break.toml``: a 1 m
 cube of water in a 4 x 1.5 x 3 m tank, spacing 0.02 m, 1 simulated second) per preset.
 
-    python benchmarks/peer_dam_break.py [--presets dfsph,wcsph,seed] [--duration S] [--json]
+    python benchmarks/peer_dam_break.py [--presets dfsph,wcsph,seed] [--duration S]
+                                        [--full-lists] [--json]
 
 Reports wall time per simulated second, steps, mean time step, microseconds per
 particle-step and the mean density error over the run (compression only, as SPlisHSPlasH
@@ -42,11 +43,15 @@ def scene_for(preset: str, spacing: float | None = None):
     return scene_from_dict(data, SCENE)
 
 
-def run(preset: str, duration: float, spacing: float | None = None) -> dict:
+def run(preset: str, duration: float, spacing: float | None = None, half: bool = True) -> dict:
+    """One run; ``half``: half neighbour lists where the preset has them (False: full lists,
+    the baseline of the same code)."""
     warm = Simulation.from_scene(scene_for(preset, 0.1))
+    warm.fluid.half_pairs = half
     warm.step()
     warm.close()
     sim = Simulation.from_scene(scene_for(preset, spacing))
+    sim.fluid.half_pairs = half
     errs, iters = [], [0, 0]
     solver = sim.fluid.pressure
     t0 = time.perf_counter()
@@ -57,7 +62,8 @@ def run(preset: str, duration: float, spacing: float | None = None) -> dict:
         iters[1] += getattr(solver, "iterations_divergence", 0)
     wall = time.perf_counter() - t0
     n, steps = sim.state.n, sim.state.steps
-    out = {"preset": preset, "particles": n, "sim_time": sim.state.t, "steps": steps,
+    out = {"preset": preset, "half_lists": sim.fluid.grid.half, "particles": n,
+           "sim_time": sim.state.t, "steps": steps,
            "wall_time": wall, "wall_per_sim_second": wall / sim.state.t,
            "mean_dt": sim.state.t / steps, "us_per_particle_step": wall * 1e6 / (n * steps),
            "mean_density_error": sum(errs) / len(errs), "escaped": sim.escaped,
@@ -76,11 +82,13 @@ def main(argv=None):
     ap.add_argument("--presets", default="dfsph,wcsph,seed")
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--spacing", type=float, default=None, help="override (default 0.02 m)")
+    ap.add_argument("--full-lists", action="store_true",
+                    help="full neighbour lists instead of half lists (the baseline)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     rows = []
     for preset in a.presets.split(","):
-        r = run(preset.strip(), a.duration, a.spacing)
+        r = run(preset.strip(), a.duration, a.spacing, half=not a.full_lists)
         rows.append(r)
         print(f"{r['preset']:<6} {r['particles']} particles: {r['wall_per_sim_second']:.1f} s "
               f"wall per simulated s, {r['steps']} steps (mean dt {r['mean_dt']:.2e} s), "

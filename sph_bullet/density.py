@@ -9,6 +9,9 @@ Density with self (report sec. 3.1; Müller 2003 eq. 3), plus the walls' share::
 distance that resolves contacts (see ``walls.py``). Without it a particle at a wall is short
 of neighbours, the deficit the report patched by including self-density.
 
+Half lists (``neighbors.build_half_list_dense``): ``summation_density_half`` evaluates each
+pair once and adds ``W_ij`` to both particles (``W`` is symmetric), self added as ``W(0)``.
+
 EOS:
 - linear (report sec. 3.1, Kelager 2006 eq. 4.11): ``p = k (rho - rho0)``
 - Tait (Monaghan 1994; Becker & Teschner 2007): ``p = B ((rho/rho0)^gamma - 1)``,
@@ -19,7 +22,6 @@ from __future__ import annotations
 from numba import njit, prange
 
 from .kernels import cubic, poly6, table_lookup, wendland
-from .neighbors import take
 
 DENS_POLY6 = 0
 DENS_CUBIC = 1
@@ -59,31 +61,40 @@ def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, rho):
         rho[i] = m * s + rho0 * b
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _w_pair(x, i, j, h, kind):
+    rx = x[i, 0] - x[j, 0]
+    ry = x[i, 1] - x[j, 1]
+    rz = x[i, 2] - x[j, 2]
+    return density_w(kind, rx * rx + ry * ry + rz * rz, h)
+
+
 @njit(parallel=True, cache=True, fastmath=True)
-def summation_density_half(x, nbr, cnt, rows, m, h, kind, rho0, wall_d, phi, acc, rho):
-    """``summation_density`` over half lists: run ``c`` of ``rows`` (one per thread) adds each
-    pair's ``W_ij`` to its own row and to ``acc[c, j]`` (the runs' accumulators, (runs, n, 1)
-    zeros, left zero); then ``rho_i = m (W(0) + sum) + rho0 sum_c Phi``. Writes ``rho``."""
+def summation_density_half(x, nbr, cnt, one, rows, m, h, kind, rho0, wall_d, phi, acc, rho):
+    """``summation_density`` over half lists (``neighbors.build_half_list_dense``): run ``g``
+    of ``rows`` (one per thread) adds each pair's ``W_ij`` to i and, for the ``cnt[i]`` pairs
+    with j in the run, to ``acc[j]`` ((n, 1) zeros, left zero); the ``one[i]`` one-sided
+    entries after them count for i only. Then ``rho_i = m (W(0) + sum) + rho0 sum_c Phi``
+    over the run's particles. Writes ``rho``."""
     n_walls = wall_d.shape[0]
     w0 = density_w(kind, 0.0, h)
-    for c in prange(rows.shape[0] - 1):
-        a = acc[c]
-        for i in range(rows[c], rows[c + 1]):
+    for g in prange(rows.shape[0] - 1):
+        for i in range(rows[g], rows[g + 1]):
             s = 0.0
             for k in range(cnt[i]):
                 j = nbr[i, k]
-                rx = x[i, 0] - x[j, 0]
-                ry = x[i, 1] - x[j, 1]
-                rz = x[i, 2] - x[j, 2]
-                w = density_w(kind, rx * rx + ry * ry + rz * rz, h)
+                w = _w_pair(x, i, j, h, kind)
                 s += w
-                a[j, 0] += w
-            a[i, 0] += s
-    for i in prange(x.shape[0]):
-        b = 0.0
-        for c in range(n_walls):
-            b += table_lookup(phi, wall_d[c, i], h)
-        rho[i] = m * (w0 + take(acc, i, 0)) + rho0 * b
+                acc[j, 0] += w
+            for k in range(cnt[i], cnt[i] + one[i]):
+                s += _w_pair(x, i, nbr[i, k], h, kind)
+            acc[i, 0] += s
+        for i in range(rows[g], rows[g + 1]):
+            b = 0.0
+            for c in range(n_walls):
+                b += table_lookup(phi, wall_d[c, i], h)
+            rho[i] = m * (w0 + acc[i, 0]) + rho0 * b
+            acc[i, 0] = 0.0
 
 
 @njit(parallel=True, cache=True, fastmath=True)

@@ -53,7 +53,6 @@ from numba import njit, prange
 
 from .forces import VISC_MODEL, viscosity_coefficients, wcsph_forces, wcsph_forces_half
 from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_lookup
-from .neighbors import take
 
 
 # The warm start applies this share of the last step's stiffness: measured on the peer dam
@@ -283,22 +282,39 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
         div[i] = dv
 
 
-# --- half lists (``neighbors.build_half_list_dense``): each pair once, its term scattered to j
-# (the runs' accumulators ``acc`` (runs, n, components), zeros, left zero; ``neighbors.take``).
-# ``V grad W_ji = -V grad W_ij``, and (v_i - v_j).grad W_ij is symmetric: j receives the same
-# density, squared gradient and divergence terms as i, and minus its gradient and pressure terms.
+# --- half lists (``neighbors.build_half_list_dense``; ``density.summation_density_half``
+# explains ``cnt``, ``one`` and ``rows``): each pair once, its term added to j too where j is in
+# the pass's run (``acc`` (n, components), zeros, left zero), the run's particles finished in
+# the same thread. ``V grad W_ji = -V grad W_ij``, and (v_i - v_j).grad W_ij is symmetric: j
+# receives the same density, squared gradient and divergence terms as i, and minus its gradient
+# and pressure terms.
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _begin_pair(x, v, k_warm, i, j, ki, vol, h, kind, tiny2):
+    """(W, V W'/r, V grad W (3), |V grad W|^2, divergence term, k_i + k_j) of pair (i, j)."""
+    rx = x[i, 0] - x[j, 0]
+    ry = x[i, 1] - x[j, 1]
+    rz = x[i, 2] - x[j, 2]
+    r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
+    gw = vol * accurate_dwdr(kind, r, h) * inv
+    gx = gw * rx
+    gy = gw * ry
+    gz = gw * rz
+    d = gx * (v[i, 0] - v[j, 0]) + gy * (v[i, 1] - v[j, 1]) + gz * (v[i, 2] - v[j, 2])
+    return (accurate_w(kind, r, h), gw, gx, gy, gz, gx * gx + gy * gy + gz * gz, d,
+            ki + k_warm[j])
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_begin_half(x, v, nbr, cnt, rows, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi,
-                     k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
-    """``dfsph_begin`` over half lists (``acc`` (runs, n, 9)); the self pair adds ``W(0)``."""
+def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, wall_n, phi,
+                     dphi, k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
+    """``dfsph_begin`` over half lists (``acc`` (n, 9)); the self pair adds ``W(0)``."""
     n_walls = wall_d.shape[0]
     w0 = accurate_w(kind, 0.0, h)
     tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
-    for c in prange(rows.shape[0] - 1):
-        A = acc[c]
-        for i in range(rows[c], rows[c + 1]):
+    for q in prange(rows.shape[0] - 1):
+        for i in range(rows[q], rows[q + 1]):
             ki = k_warm[i]
             w = 0.0
             sx = 0.0
@@ -311,19 +327,9 @@ def dfsph_begin_half(x, v, nbr, cnt, rows, m, vol, h, kind, rho0, wall_d, wall_n
             az = 0.0
             for k in range(cnt[i]):
                 j = nbr[i, k]
-                rx = x[i, 0] - x[j, 0]
-                ry = x[i, 1] - x[j, 1]
-                rz = x[i, 2] - x[j, 2]
-                r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
-                wij = accurate_w(kind, r, h)
-                gw = vol * accurate_dwdr(kind, r, h) * inv
+                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, i, j, ki, vol, h,
+                                                             kind, tiny2)
                 gw_pair[i, k] = gw
-                gx = gw * rx
-                gy = gw * ry
-                gz = gw * rz
-                g2 = gx * gx + gy * gy + gz * gz
-                d = gx * (v[i, 0] - v[j, 0]) + gy * (v[i, 1] - v[j, 1]) + gz * (v[i, 2] - v[j, 2])
-                kk = ki + k_warm[j]
                 w += wij
                 sx += gx
                 sy += gy
@@ -333,128 +339,175 @@ def dfsph_begin_half(x, v, nbr, cnt, rows, m, vol, h, kind, rho0, wall_d, wall_n
                 ax += kk * gx
                 ay += kk * gy
                 az += kk * gz
-                A[j, 0] += wij
-                A[j, 1] -= gx
-                A[j, 2] -= gy
-                A[j, 3] -= gz
-                A[j, 4] += g2
-                A[j, 5] += d
-                A[j, 6] -= kk * gx
-                A[j, 7] -= kk * gy
-                A[j, 8] -= kk * gz
-            A[i, 0] += w
-            A[i, 1] += sx
-            A[i, 2] += sy
-            A[i, 3] += sz
-            A[i, 4] += sq
-            A[i, 5] += dv
-            A[i, 6] += ax
-            A[i, 7] += ay
-            A[i, 8] += az
-    for i in prange(x.shape[0]):
-        ki = k_warm[i]
-        sx = take(acc, i, 1)
-        sy = take(acc, i, 2)
-        sz = take(acc, i, 3)
-        b = 0.0
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        for c in range(n_walls):
-            d = wall_d[c, i]
-            b += table_lookup(phi, d, h)
-            if d < h:
-                s = table_lookup(dphi, d, h)
-                gx += s * wall_n[c, i, 0]
-                gy += s * wall_n[c, i, 1]
-                gz += s * wall_n[c, i, 2]
-        rho[i] = m * (w0 + take(acc, i, 0)) + rho0 * b
-        den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
-            + (sz + 2.0 * gz) * (sz + gz) + take(acc, i, 4)
-        alpha[i] = 1.0 / den if den > 1e-9 else 0.0
-        div[i] = take(acc, i, 5)
-        dv_warm[i, 0] = -dt * (take(acc, i, 6) + 2.0 * ki * gx)
-        dv_warm[i, 1] = -dt * (take(acc, i, 7) + 2.0 * ki * gy)
-        dv_warm[i, 2] = -dt * (take(acc, i, 8) + 2.0 * ki * gz)
+                acc[j, 0] += wij
+                acc[j, 1] -= gx
+                acc[j, 2] -= gy
+                acc[j, 3] -= gz
+                acc[j, 4] += g2
+                acc[j, 5] += d
+                acc[j, 6] -= kk * gx
+                acc[j, 7] -= kk * gy
+                acc[j, 8] -= kk * gz
+            for k in range(cnt[i], cnt[i] + one[i]):
+                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, i, nbr[i, k], ki,
+                                                             vol, h, kind, tiny2)
+                gw_pair[i, k] = gw
+                w += wij
+                sx += gx
+                sy += gy
+                sz += gz
+                sq += g2
+                dv += d
+                ax += kk * gx
+                ay += kk * gy
+                az += kk * gz
+            acc[i, 0] += w
+            acc[i, 1] += sx
+            acc[i, 2] += sy
+            acc[i, 3] += sz
+            acc[i, 4] += sq
+            acc[i, 5] += dv
+            acc[i, 6] += ax
+            acc[i, 7] += ay
+            acc[i, 8] += az
+        for i in range(rows[q], rows[q + 1]):
+            ki = k_warm[i]
+            sx = acc[i, 1]
+            sy = acc[i, 2]
+            sz = acc[i, 3]
+            b = 0.0
+            gx = 0.0
+            gy = 0.0
+            gz = 0.0
+            for c in range(n_walls):
+                d = wall_d[c, i]
+                b += table_lookup(phi, d, h)
+                if d < h:
+                    s = table_lookup(dphi, d, h)
+                    gx += s * wall_n[c, i, 0]
+                    gy += s * wall_n[c, i, 1]
+                    gz += s * wall_n[c, i, 2]
+            rho[i] = m * (w0 + acc[i, 0]) + rho0 * b
+            den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
+                + (sz + 2.0 * gz) * (sz + gz) + acc[i, 4]
+            alpha[i] = 1.0 / den if den > 1e-9 else 0.0
+            div[i] = acc[i, 5]
+            dv_warm[i, 0] = -dt * (acc[i, 6] + 2.0 * ki * gx)
+            dv_warm[i, 1] = -dt * (acc[i, 7] + 2.0 * ki * gy)
+            dv_warm[i, 2] = -dt * (acc[i, 8] + 2.0 * ki * gz)
+            for c in range(9):
+                acc[i, c] = 0.0
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _div_pair(x, v, gw_pair, i, j, k):
+    return gw_pair[i, k] * ((v[i, 0] - v[j, 0]) * (x[i, 0] - x[j, 0])
+                            + (v[i, 1] - v[j, 1]) * (x[i, 1] - x[j, 1])
+                            + (v[i, 2] - v[j, 2]) * (x[i, 2] - x[j, 2]))
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_stiffness_half(x, v, nbr, cnt, rows, gw_pair, h, rho_n, alpha, wall_d, wall_n, wall_v,
-                         dphi, dt, density_mode, acc, k_out):
-    """``dfsph_stiffness`` over half lists (``acc`` (runs, n, 1)); returns the mean error."""
+def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wall_d, wall_n,
+                         wall_v, dphi, dt, density_mode, acc, k_out):
+    """``dfsph_stiffness`` over half lists (``acc`` (n, 1)); returns the mean error."""
     n = x.shape[0]
-    for c in prange(rows.shape[0] - 1):
-        A = acc[c]
-        for i in range(rows[c], rows[c + 1]):
+    total = 0.0
+    for q in prange(rows.shape[0] - 1):
+        for i in range(rows[q], rows[q + 1]):
             div = 0.0
             for k in range(cnt[i]):
                 j = nbr[i, k]
-                d = gw_pair[i, k] * ((v[i, 0] - v[j, 0]) * (x[i, 0] - x[j, 0])
-                                     + (v[i, 1] - v[j, 1]) * (x[i, 1] - x[j, 1])
-                                     + (v[i, 2] - v[j, 2]) * (x[i, 2] - x[j, 2]))
+                d = _div_pair(x, v, gw_pair, i, j, k)
                 div += d
-                A[j, 0] += d
-            A[i, 0] += div
-    total = 0.0
-    for i in prange(n):
-        div = take(acc, i, 0) + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
-        err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
-        k_out[i] = kk
-        total += err
+                acc[j, 0] += d
+            for k in range(cnt[i], cnt[i] + one[i]):
+                div += _div_pair(x, v, gw_pair, i, nbr[i, k], k)
+            acc[i, 0] += div
+        part = 0.0
+        for i in range(rows[q], rows[q + 1]):
+            div = acc[i, 0] + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
+            acc[i, 0] = 0.0
+            err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
+            k_out[i] = kk
+            part += err
+        total += part
     return total / max(n, 1)
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _apply_pair(x, k_in, gw_pair, i, j, k, ki):
+    gw = (ki + k_in[j]) * gw_pair[i, k]
+    return gw * (x[i, 0] - x[j, 0]), gw * (x[i, 1] - x[j, 1]), gw * (x[i, 2] - x[j, 2])
+
+
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_apply_half(x, v, nbr, cnt, rows, gw_pair, h, k_in, wall_d, wall_n, dphi, dt, acc):
-    """``dfsph_apply`` over half lists (``acc`` (runs, n, 3)); updates v."""
+def dfsph_apply_half(x, v, nbr, cnt, one, rows, gw_pair, h, k_in, wall_d, wall_n, dphi, dt,
+                     acc):
+    """``dfsph_apply`` over half lists (``acc`` (n, 3)); updates v (a pass reads the
+    neighbours' k and x only, so a run may update its particles before another is done)."""
     n_walls = wall_d.shape[0]
-    for c in prange(rows.shape[0] - 1):
-        A = acc[c]
-        for i in range(rows[c], rows[c + 1]):
+    for q in prange(rows.shape[0] - 1):
+        for i in range(rows[q], rows[q + 1]):
             ki = k_in[i]
             ax = 0.0
             ay = 0.0
             az = 0.0
             for k in range(cnt[i]):
                 j = nbr[i, k]
-                gw = (ki + k_in[j]) * gw_pair[i, k]
-                fx = gw * (x[i, 0] - x[j, 0])
-                fy = gw * (x[i, 1] - x[j, 1])
-                fz = gw * (x[i, 2] - x[j, 2])
+                fx, fy, fz = _apply_pair(x, k_in, gw_pair, i, j, k, ki)
                 ax += fx
                 ay += fy
                 az += fz
-                A[j, 0] -= fx
-                A[j, 1] -= fy
-                A[j, 2] -= fz
-            A[i, 0] += ax
-            A[i, 1] += ay
-            A[i, 2] += az
-    for i in prange(x.shape[0]):
-        ki = k_in[i]
-        ax = take(acc, i, 0)
-        ay = take(acc, i, 1)
-        az = take(acc, i, 2)
-        if ki != 0.0:
-            for c in range(n_walls):
-                d = wall_d[c, i]
-                if d < h:
-                    s = 2.0 * ki * table_lookup(dphi, d, h)
-                    ax += s * wall_n[c, i, 0]
-                    ay += s * wall_n[c, i, 1]
-                    az += s * wall_n[c, i, 2]
-        v[i, 0] -= dt * ax
-        v[i, 1] -= dt * ay
-        v[i, 2] -= dt * az
+                acc[j, 0] -= fx
+                acc[j, 1] -= fy
+                acc[j, 2] -= fz
+            for k in range(cnt[i], cnt[i] + one[i]):
+                fx, fy, fz = _apply_pair(x, k_in, gw_pair, i, nbr[i, k], k, ki)
+                ax += fx
+                ay += fy
+                az += fz
+            acc[i, 0] += ax
+            acc[i, 1] += ay
+            acc[i, 2] += az
+        for i in range(rows[q], rows[q + 1]):
+            ki = k_in[i]
+            ax = acc[i, 0]
+            ay = acc[i, 1]
+            az = acc[i, 2]
+            acc[i, 0] = 0.0
+            acc[i, 1] = 0.0
+            acc[i, 2] = 0.0
+            if ki != 0.0:
+                for c in range(n_walls):
+                    d = wall_d[c, i]
+                    if d < h:
+                        s = 2.0 * ki * table_lookup(dphi, d, h)
+                        ax += s * wall_n[c, i, 0]
+                        ay += s * wall_n[c, i, 1]
+                        az += s * wall_n[c, i, 2]
+            v[i, 0] -= dt * ax
+            v[i, 1] -= dt * ay
+            v[i, 2] -= dt * az
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _force_pair(x, v, rho, gw_pair, i, j, k, ri, inv_vol, av, lam, eta2):
+    rx = x[i, 0] - x[j, 0]
+    ry = x[i, 1] - x[j, 1]
+    rz = x[i, 2] - x[j, 2]
+    gw = gw_pair[i, k]
+    vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
+    c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
+        (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
+    return c * rx, c * ry, c * rz, gw * vr
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_forces_half(x, v, rho, nbr, cnt, rows, gw_pair, inv_vol, av, lam, eta2, g, acc, a,
-                      div):
-    """``dfsph_forces`` over half lists (``acc`` (runs, n, 4)). Writes a, div."""
-    for c in prange(rows.shape[0] - 1):
-        A = acc[c]
-        for i in range(rows[c], rows[c + 1]):
+def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam, eta2, g, acc,
+                      a, div):
+    """``dfsph_forces`` over half lists (``acc`` (n, 4)). Writes a, div."""
+    for q in prange(rows.shape[0] - 1):
+        for i in range(rows[q], rows[q + 1]):
             ri = rho[i]
             ax = 0.0
             ay = 0.0
@@ -462,35 +515,34 @@ def dfsph_forces_half(x, v, rho, nbr, cnt, rows, gw_pair, inv_vol, av, lam, eta2
             dv = 0.0
             for k in range(cnt[i]):
                 j = nbr[i, k]
-                rx = x[i, 0] - x[j, 0]
-                ry = x[i, 1] - x[j, 1]
-                rz = x[i, 2] - x[j, 2]
-                gw = gw_pair[i, k]
-                vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry \
-                    + (v[i, 2] - v[j, 2]) * rz
-                d = gw * vr
-                cc = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
-                    (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
-                fx = cc * rx
-                fy = cc * ry
-                fz = cc * rz
+                fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, i, j, k, ri, inv_vol, av, lam,
+                                            eta2)
                 ax += fx
                 ay += fy
                 az += fz
                 dv += d
-                A[j, 0] -= fx
-                A[j, 1] -= fy
-                A[j, 2] -= fz
-                A[j, 3] += d
-            A[i, 0] += ax
-            A[i, 1] += ay
-            A[i, 2] += az
-            A[i, 3] += dv
-    for i in prange(x.shape[0]):
-        a[i, 0] = take(acc, i, 0) + g[0]
-        a[i, 1] = take(acc, i, 1) + g[1]
-        a[i, 2] = take(acc, i, 2) + g[2]
-        div[i] = take(acc, i, 3)
+                acc[j, 0] -= fx
+                acc[j, 1] -= fy
+                acc[j, 2] -= fz
+                acc[j, 3] += d
+            for k in range(cnt[i], cnt[i] + one[i]):
+                fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, i, nbr[i, k], k, ri, inv_vol,
+                                            av, lam, eta2)
+                ax += fx
+                ay += fy
+                az += fz
+                dv += d
+            acc[i, 0] += ax
+            acc[i, 1] += ay
+            acc[i, 2] += az
+            acc[i, 3] += dv
+        for i in range(rows[q], rows[q + 1]):
+            a[i, 0] = acc[i, 0] + g[0]
+            a[i, 1] = acc[i, 1] + g[1]
+            a[i, 2] = acc[i, 2] + g[2]
+            div[i] = acc[i, 3]
+            for c in range(4):
+                acc[i, c] = 0.0
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -549,7 +601,7 @@ class DFSPHSolver:
         """Apply the stiffness ``k`` to the velocities; count it in ``k_acc``."""
         P, s, G = self.params, f.state, f.grid
         if G.half:
-            dfsph_apply_half(s.x, s.v, G.hnbr, G.hcnt, G.rows, self.gw_pair, P.h, self.k,
+            dfsph_apply_half(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, self.gw_pair, P.h, self.k,
                              f.walls.ds, f.walls.g, f.dphi, dt, G.scatter(3))
         else:
             dfsph_apply(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.k, f.walls.ds,
@@ -560,7 +612,7 @@ class DFSPHSolver:
         """One pass over the pairs: the divergence on the current v, ``k``; the mean error."""
         P, s, G = self.params, f.state, f.grid
         if G.half:
-            return dfsph_stiffness_half(s.x, s.v, G.hnbr, G.hcnt, G.rows, self.gw_pair, P.h,
+            return dfsph_stiffness_half(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, self.gw_pair, P.h,
                                         self.rho_n, self.alpha, f.walls.ds, f.walls.g, f.walls.v,
                                         f.dphi, dt, density_mode, G.scatter(1), self.k)
         return dfsph_stiffness(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.rho_n,
@@ -574,11 +626,11 @@ class DFSPHSolver:
         P, s, G = self.params, f.state, f.grid
         vol = s.mass / P.rest_density
         kind, visc = KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model]
-        if (P.surface_tension > 0.0 or P.viscosity_model == "kelager") and G.half:
-            wcsph_forces_half(s.x, s.v, s.rho, self.zero_p, G.hnbr, G.hcnt, G.rows, s.mass, P.h,
-                              kind, visc, P.alpha, P.c0, P.viscosity / P.rest_density, f.g,
-                              P.rest_density, f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a,
-                              f.div)
+        if G.half and P.viscosity_model == "kelager":  # (half lists: no surface tension)
+            wcsph_forces_half(s.x, s.v, s.rho, self.zero_p, G.hnbr, G.hcnt, G.hone, G.rows,
+                              s.mass, P.h, kind, visc, P.alpha, P.c0,
+                              P.viscosity / P.rest_density, f.g, P.rest_density, f.walls.ds,
+                              f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
             f.div *= vol
         elif P.surface_tension > 0.0 or P.viscosity_model == "kelager":
             wcsph_forces(s.x, s.v, s.rho, self.zero_p, G.nbr, G.cnt, s.mass, P.h, kind, visc,
@@ -590,7 +642,7 @@ class DFSPHSolver:
             av, lam, eta2 = viscosity_coefficients(visc, s.mass, P.h, P.alpha, P.c0,
                                                    P.viscosity / P.rest_density)
             if G.half:
-                dfsph_forces_half(s.x, s.v, s.rho, G.hnbr, G.hcnt, G.rows, self.gw_pair,
+                dfsph_forces_half(s.x, s.v, s.rho, G.hnbr, G.hcnt, G.hone, G.rows, self.gw_pair,
                                   1.0 / vol, av, lam, eta2, f.g, G.scatter(4), s.a, f.div)
             else:
                 dfsph_forces(s.x, s.v, s.rho, G.nbr, G.cnt, self.gw_pair, 1.0 / vol, av, lam,
@@ -664,7 +716,7 @@ class DFSPHSolver:
         with t("density"):
             G = f.grid
             if G.half:
-                dfsph_begin_half(s.x, s.v, G.hnbr, G.hcnt, G.rows, s.mass, vol, P.h, kind,
+                dfsph_begin_half(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, vol, P.h, kind,
                                  P.rest_density, f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt,
                                  G.scatter(9), s.rho, self.alpha, self.div, self.dv_warm,
                                  self.gw_pair)

@@ -350,34 +350,52 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
                 _store(i, sel, k, nbr, cnt, overflow)
 
 
+@njit(cache=True, inline="always")
+def run_bounds(cell_start, bounds, runs, g):
+    """Particles ``[lo, hi)`` of run ``g`` of ``runs``: the cell runs ``bounds`` dealt out in
+    contiguous groups (equal particle counts, as ``balanced_cell_chunks`` made them)."""
+    m = bounds.shape[0] - 1
+    return cell_start[bounds[g * m // runs]], cell_start[bounds[(g + 1) * m // runs]]
+
+
 @njit(parallel=True, cache=True, fastmath=True)
-def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, incoming, overflow):
+def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, one, incoming, foreign,
+                          n_foreign, overflow):
     """Half neighbour lists: every pair within h once, self excluded (``build_neighbor_list_dense``
-    lists it twice and self too), for the pair passes that compute a pair once for both
-    particles and scatter to j (``take``).
+    lists it twice and self too), so that a pair pass computes a pair once for both particles.
 
     A particle of cell C lists the particles of the 13 cells ahead of C, (dz, dy, dx) > 0 in
     that order (the 9 of the row-plane above, the 3 of the row ahead in y, the next cell in x),
     and those of C after it. In dense cell order C and the next cell in x are one contiguous
     range that starts at C's first particle, so particle ``i`` of C tests that range from
-    ``i + 1`` on. ``overflow[0]``: the longest list asked for, when over the width of ``nbr``.
+    ``i + 1`` on.
 
-    The cell runs ``bounds`` are dealt out in ``incoming.shape[0]`` contiguous groups, one per
-    thread; group ``g`` counts how often each particle is listed into ``incoming[g]`` (zeros),
-    for ``half_degree``.
+    The particles are dealt out in ``foreign.shape[0]`` contiguous runs (``run_bounds``), one
+    per thread; a pass writes j's share of a pair only where j is in the pass's own run, so no
+    two threads write one particle. Row i holds first its ``cnt[i]`` pairs with j in i's run
+    (a pass adds their terms to both), then ``one[i]`` one-sided entries (a pass adds their
+    terms to i only): the pairs whose j lies in another run, listed in both rows (3% of the
+    pairs with 2 runs at 125k particles). Here a run stores i's side and queues ``(j, i)`` in
+    ``foreign[run]`` (``n_foreign[run]`` of them) for ``add_one_sided``, and counts into
+    ``incoming[j]`` (zeros; j in its own run) how often j is listed. ``overflow[0]``: the
+    longest row asked for when over the width of ``nbr``, ``overflow[1]`` the most queued
+    pairs asked for when over ``foreign.shape[1]``.
     """
     h2 = h * h
     nx = box[3]
     ny = box[4]
     nz = box[5]
     nty = (ny + TILE - 1) // TILE
-    groups = incoming.shape[0]
-    runs = bounds.shape[0] - 1
-    for gr in prange(groups):
-        seen = incoming[gr]
+    runs = foreign.shape[0]
+    width = nbr.shape[1]
+    room = foreign.shape[1]
+    for gr in prange(runs):
+        lo, hi = run_bounds(cell_start, bounds, runs, gr)
+        nf = 0
         size = 512
         cid, cxs, cys, czs, r2s, sel = _scratch(size)
-        for L in range(bounds[gr * runs // groups], bounds[(gr + 1) * runs // groups]):
+        m = bounds.shape[0] - 1
+        for L in range(bounds[gr * m // runs], bounds[(gr + 1) * m // runs]):
             i0 = cell_start[L]
             i1 = cell_start[L + 1]
             if i1 == i0:
@@ -411,53 +429,57 @@ def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, incoming, ove
             for i in range(i0, i1):
                 k = _select(x[i, 0], x[i, 1], x[i, 2], cid, cxs, cys, czs, nc, h2, r2s, sel,
                             i - i0 + 1)
-                _store(i, sel, k, nbr, cnt, overflow)
+                if k > width:
+                    overflow[0] = max(overflow[0], k)
+                    k = width
+                own = 0
+                for q in range(k):  # the run's own pairs first, then the one-sided ones
+                    j = sel[q]
+                    if lo <= j < hi:
+                        nbr[i, own] = j
+                        own += 1
+                        incoming[j] += 1
+                back = k
                 for q in range(k):
-                    seen[sel[q]] += 1
+                    j = sel[q]
+                    if j < lo or j >= hi:
+                        back -= 1
+                        nbr[i, back] = j
+                        if nf < room:
+                            foreign[gr, nf, 0] = j
+                            foreign[gr, nf, 1] = i
+                        nf += 1
+                cnt[i] = own
+                one[i] = k - own
+        n_foreign[gr] = nf
+        if nf > room:
+            overflow[1] = max(overflow[1], nf)
 
 
 @njit(parallel=True, cache=True)
-def half_degree(cnt, incoming, deg):
-    """``deg[i]``: particle i's neighbours in the full sense, self included (1 + its half list +
-    the lists it appears in, ``incoming`` of ``build_half_list_dense``, left zero)."""
-    for i in prange(cnt.shape[0]):
-        d = 1 + cnt[i]
-        for c in range(incoming.shape[0]):
-            d += incoming[c, i]
-            incoming[c, i] = 0
-        deg[i] = d
-
-
-@njit(cache=True)
-def row_chunks(cnt, bounds):
-    """Split the rows of a half list into ``bounds.shape[0] - 1`` contiguous runs of about
-    equal work (pairs plus a few per row): run ``c`` is rows ``bounds[c]:bounds[c + 1]``."""
-    n = cnt.shape[0]
-    m = bounds.shape[0] - 1
-    total = 0.0
-    for i in range(n):
-        total += cnt[i] + 4.0
-    bounds[0] = 0
-    c = 1
-    acc = 0.0
-    for i in range(n):
-        acc += cnt[i] + 4.0
-        while c < m and acc >= total * c / m:
-            bounds[c] = i + 1
-            c += 1
-    while c <= m:
-        bounds[c] = n
-        c += 1
-
-
-@njit(cache=True, inline="always")
-def take(acc, i, d):
-    """``sum_c acc[c, i, d]`` over the runs of a scatter pass, zeroing them for the next pass."""
-    s = 0.0
-    for c in range(acc.shape[0]):
-        s += acc[c, i, d]
-        acc[c, i, d] = 0.0
-    return s
+def add_one_sided(cell_start, bounds, nbr, cnt, one, incoming, foreign, n_foreign, deg,
+                  overflow):
+    """The queued pairs ``(j, i)`` of ``build_half_list_dense`` into row j as one-sided
+    entries (each run takes those with j in it, from every run's queue), then ``deg[j]``:
+    j's neighbours in the full sense, self included (1 + its row + how often its own run
+    lists it), ``incoming`` left zero."""
+    runs = foreign.shape[0]
+    width = nbr.shape[1]
+    for gr in prange(runs):
+        lo, hi = run_bounds(cell_start, bounds, runs, gr)
+        for src in range(runs):
+            for q in range(min(n_foreign[src], foreign.shape[1])):
+                j = foreign[src, q, 0]
+                if lo <= j < hi:
+                    k = cnt[j] + one[j]
+                    if k < width:
+                        nbr[j, k] = foreign[src, q, 1]
+                        one[j] += 1
+                    else:
+                        overflow[0] = max(overflow[0], k + 1)
+        for j in range(lo, hi):
+            deg[j] = 1 + cnt[j] + one[j] + incoming[j]
+            incoming[j] = 0
 
 
 @njit(cache=True, inline="always")
@@ -545,10 +567,11 @@ class HashGrid:
     """The spatial hash and neighbour lists with their buffers (reused from step to step).
 
     After ``build``: ``nbr``/``cnt`` the full lists (self included), or with ``half``
-    (``build(half=True)`` on dense cell order) ``hnbr``/``hcnt`` the half lists (each pair
-    once, self excluded), ``rows`` their split into one run per thread and ``scatter(c)``
-    the per-run accumulators of the passes that scatter to j. Either way ``deg`` (n,) is each
-    particle's neighbour count in the full sense, self included.
+    (``build(half=True)`` on dense cell order) the half lists (``build_half_list_dense``):
+    row i of ``hnbr`` holds ``hcnt[i]`` pairs scattered to j, then ``hone[i]`` one-sided
+    entries; ``rows`` (runs + 1) the particles of each run, one per thread, and ``scatter(c)``
+    the passes' accumulators. Either way ``deg`` (n,) is each particle's neighbour count in
+    the full sense, self included.
     """
 
     MAX_CAPACITY = 1024
@@ -581,10 +604,13 @@ class HashGrid:
         self.hnbr = np.empty((0, 0), np.int32)
         self.hcnt = np.zeros(n, np.int32)
         self.deg = self.cnt
+        self.hone = np.zeros(n, np.int32)
         self.rows = np.zeros(2, np.int64)
         self._acc = np.zeros(0)
-        self._acc_deg = np.zeros((0, n), np.int32)
-        self.overflow = np.zeros(1, np.int64)
+        self._incoming = np.zeros(n, np.int32)
+        self._foreign = np.zeros((0, 0, 2), np.int32)
+        self._n_foreign = np.zeros(0, np.int64)
+        self.overflow = np.zeros(2, np.int64)
 
     def spatial_order(self, x):
         """Order that puts particles into cell order (x fastest), for the reorder; the hash
@@ -661,40 +687,50 @@ class HashGrid:
             width = max(8, int(self.HALF_WIDTH * self.capacity))
             self.hnbr = np.empty((n, width), np.int32)
         runs = numba.get_num_threads()
-        if self._acc_deg.shape != (runs, n):
-            self._acc_deg = np.zeros((runs, n), np.int32)
-        starts = self.spatial_start[: self.dense_cells + 1]
-        m = balanced_cell_chunks(starts, PARTICLE_CHUNK, self.chunk_bounds)
-        build_half_list_dense(x, self.h, self.box, starts, self.chunk_bounds[: m + 1],
-                              self.hnbr, self.hcnt, self._acc_deg, self.overflow)
-        need = int(self.overflow[0])
-        if need > 0:
-            # a row longer than the width: widen it silently (the capacity counts full
-            # neighbours, checked below), unless the row alone is over the capacity
-            if need + 1 > self.capacity:
-                self._overflowed(need + 1, stacklevel=5)
-            self.hnbr = np.empty((n, min(need + need // 4, self.MAX_CAPACITY)), np.int32)
-            self.overflow[0] = 0
-            self._acc_deg[:] = 0
-            return self._build_half(x)
-        if self.rows.shape[0] != runs + 1:
-            self.rows = np.zeros(runs + 1, np.int64)
-        row_chunks(self.hcnt, self.rows)
+        if self._foreign.shape[0] != runs:
+            self._foreign = np.zeros((runs, n // 8 + 1024, 2), np.int32)
+            self._n_foreign = np.zeros(runs, np.int64)
+        if self._incoming.shape[0] != n:
+            self._incoming = np.zeros(n, np.int32)
+            self.hone = np.zeros(n, np.int32)
         if self.deg is self.cnt or self.deg.shape[0] != n:
             self.deg = np.zeros(n, np.int32)
-        half_degree(self.hcnt, self._acc_deg, self.deg)
+        starts = self.spatial_start[: self.dense_cells + 1]
+        m = balanced_cell_chunks(starts, PARTICLE_CHUNK, self.chunk_bounds)
+        bounds = self.chunk_bounds[: m + 1]
+        self.overflow[:] = 0
+        build_half_list_dense(x, self.h, self.box, starts, bounds, self.hnbr, self.hcnt,
+                              self.hone, self._incoming, self._foreign, self._n_foreign,
+                              self.overflow)
+        if self.overflow[1] == 0:
+            add_one_sided(starts, bounds, self.hnbr, self.hcnt, self.hone, self._incoming,
+                          self._foreign, self._n_foreign, self.deg, self.overflow)
+        need, queued = int(self.overflow[0]), int(self.overflow[1])
+        if need or queued:
+            self._incoming[:] = 0
+            if queued:  # more boundary pairs than the queue holds: a longer queue
+                self._foreign = np.zeros((runs, queued + queued // 4, 2), np.int32)
+            if need:
+                # a row longer than the width: widen it silently (the capacity counts full
+                # neighbours, checked below), unless the row alone is over the capacity
+                if need + 1 > self.capacity:
+                    self._overflowed(need + 1, stacklevel=5)
+                self.hnbr = np.empty((n, min(max(need + need // 4, width + 1),
+                                             self.MAX_CAPACITY)), np.int32)
+            return self._build_half(x)
+        self.rows = starts[bounds[np.arange(runs + 1) * m // runs]]
         most = int(self.deg.max()) if n else 0
         if most > self.capacity:
             self._overflowed(most, stacklevel=5)  # raises, or raises the capacity (the
             # half lists hold them all already)
 
     def scatter(self, components: int):
-        """Zeroed accumulators (runs, n, components) of a scatter pass over the half lists;
-        the pass leaves them zero (``take``)."""
-        size = (self.rows.shape[0] - 1) * self.n * components
+        """Zeroed accumulators (n, components) of a pass over the half lists (each run writes
+        its own particles' rows only); the pass leaves them zero."""
+        size = self.n * components
         if self._acc.shape[0] < size:
             self._acc = np.zeros(size)
-        return self._acc[:size].reshape(self.rows.shape[0] - 1, self.n, components)
+        return self._acc[:size].reshape(self.n, components)
 
     def clearance(self, x, idx, reach: float, out):
         """Distance from each particle ``idx[q]`` to its nearest other particle, capped at

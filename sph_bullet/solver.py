@@ -75,7 +75,7 @@ class WCSPHSolver:
             tait_eos(s.rho, P.rest_density, P.stiffness, P.gamma, P.clamp_negative_pressure, s.p)
         with t("forces"):
             if G.half:
-                wcsph_forces_half(s.x, s.v, s.rho, s.p, G.hnbr, G.hcnt, G.rows, s.mass, P.h,
+                wcsph_forces_half(s.x, s.v, s.rho, s.p, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, P.h,
                                   KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha,
                                   P.c0, P.viscosity / P.rest_density, f.g, P.rest_density,
                                   f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
@@ -201,7 +201,7 @@ class FluidSolver:
         """Summation density (with self and walls) into ``state.rho``, over the lists built."""
         P, s, G = self.params, self.state, self.grid
         if G.half:
-            summation_density_half(s.x, G.hnbr, G.hcnt, G.rows, s.mass, P.h, self.dens_kind,
+            summation_density_half(s.x, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, P.h, self.dens_kind,
                                    P.rest_density, self.walls.ds, self.phi, G.scatter(1), s.rho)
         else:
             summation_density(s.x, G.nbr, G.cnt, s.mass, P.h, self.dens_kind, P.rest_density,

@@ -1,5 +1,7 @@
 """Half neighbour lists (each pair once, scattered to j): the lists against brute force, and
 every pair pass over them against its full-list form, alone and over whole runs."""
+from collections import Counter
+
 import numba
 import numpy as np
 import pytest
@@ -21,22 +23,33 @@ def _dense(x, h, capacity=256, grow=False):
 
 
 def _check_half_lists(g, xs, h):
+    """Against brute force: each pair within h either once among the scattered entries (both
+    particles in one run) or twice among the one-sided ones (once in each row, the particles
+    in different runs); self nowhere; ``deg`` the full counts."""
     assert g.half
     n = xs.shape[0]
     ref_nbr = np.empty((n, 512), np.int32)
     ref_cnt = np.zeros(n, np.int32)
     brute_force_neighbors(xs, h, ref_nbr, ref_cnt)
-    seen = set()
+    run = np.searchsorted(g.rows, np.arange(n), side="right") - 1
+    scattered, one_sided = set(), []
     for i in range(n):
-        row = g.hnbr[i, :g.hcnt[i]].tolist()
+        row = g.hnbr[i, :g.hcnt[i] + g.hone[i]].tolist()
         assert i not in row  # self excluded
-        for j in row:
+        for k, j in enumerate(row):
             pair = (min(i, j), max(i, j))
-            assert pair not in seen  # each pair once
-            seen.add(pair)
+            if k < g.hcnt[i]:
+                assert run[i] == run[j]
+                assert pair not in scattered  # once
+                scattered.add(pair)
+            else:
+                assert run[i] != run[j]
+                one_sided.append(pair)
+    assert set(Counter(one_sided).values()) <= {2}  # twice: in i's row and in j's
     full = {(min(i, int(j)), max(i, int(j))) for i in range(n)
             for j in ref_nbr[i, :ref_cnt[i]] if j != i}
-    assert seen == full
+    assert scattered.isdisjoint(one_sided)
+    assert scattered | set(one_sided) == full
     np.testing.assert_array_equal(g.deg, ref_cnt)  # full counts, self included
     assert g.pairs == int(ref_cnt.sum())
 
@@ -83,15 +96,18 @@ def test_rows_widen_silently_and_the_capacity_still_counts_full_neighbours():
     _check_half_lists(g, xs, 0.1)
 
 
-def test_run_splits_cover_the_rows_in_order():
+def test_runs_cover_the_particles_in_order_and_split_them_evenly():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 0.6, size=(5000, 3))
     g, xs = _dense(x, 0.05)
     r = g.rows
     assert r[0] == 0 and r[-1] == 5000 and np.all(np.diff(r) >= 0)
     assert r.shape[0] == numba.get_num_threads() + 1
-    work = [int(g.hcnt[a:b].sum()) + 4 * (b - a) for a, b in zip(r[:-1], r[1:])]
-    assert max(work) - min(work) <= 4 + g.hcnt.max() + 0.01 * sum(work)
+    # runs of cells of about 256 particles dealt out evenly: within one run of cells
+    sizes = np.diff(r)
+    assert sizes.max() - sizes.min() <= 2 * 256 + 64
+    assert g.hone.sum() > 0 or r.shape[0] == 2  # boundary pairs between runs, listed twice
+    assert g.hone.sum() < 0.1 * g.hcnt.sum()
 
 
 def _solver(preset, half, walls=False, **kw):
@@ -143,14 +159,15 @@ def test_half_passes_hold_when_the_thread_count_changes_after_the_build():
     s, P, G = f.state, f.params, f.grid
     assert G.rows.shape[0] == numba.get_num_threads() + 1
     ref = np.zeros(s.n)
-    summation_density_half(s.x, G.hnbr, G.hcnt, G.rows, s.mass, P.h, f.dens_kind,
+    summation_density_half(s.x, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, P.h, f.dens_kind,
                            P.rest_density, f.walls.ds, f.phi, G.scatter(1), ref)
     old = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
         one = np.zeros(s.n)
-        summation_density_half(s.x, G.hnbr, G.hcnt, G.rows, s.mass, P.h, f.dens_kind,
-                               P.rest_density, f.walls.ds, f.phi, G.scatter(1), one)
+        summation_density_half(s.x, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, P.h,
+                               f.dens_kind, P.rest_density, f.walls.ds, f.phi, G.scatter(1),
+                               one)
     finally:
         numba.set_num_threads(old)
     np.testing.assert_array_equal(one, ref)
@@ -199,7 +216,7 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
     sim.colliders.query(s.x, sim.walls)
     f.neighbors()
     G, w, n, dt = f.grid, f.walls, s.n, 1e-3
-    hn, hc, rows = G.hnbr.copy(), G.hcnt.copy(), G.rows.copy()
+    hn, hc, ho, rows = G.hnbr.copy(), G.hcnt.copy(), G.hone.copy(), G.rows.copy()
     G.build(s.x, dense=True, half=False)
     fn, fc = G.nbr, G.cnt
     rng = np.random.default_rng(4)
@@ -208,7 +225,7 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
     kind, vol = KERNEL_NAMES[P.kernel], s.mass / P.rest_density
 
     def acc(c):
-        return np.zeros((rows.shape[0] - 1, n, c))
+        return np.zeros((n, c))
 
     outs = []
     for half in (False, True):
@@ -216,7 +233,7 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
              "dv": np.zeros((n, 3))}
         gw = np.zeros(hn.shape if half else fn.shape)
         if half:
-            D.dfsph_begin_half(s.x, v, hn, hc, rows, s.mass, vol, P.h, kind, P.rest_density,
+            D.dfsph_begin_half(s.x, v, hn, hc, ho, rows, s.mass, vol, P.h, kind, P.rest_density,
                                w.ds, w.g, f.phi, f.dphi, k, dt, acc(9), o["rho"], o["alpha"],
                                o["div"], o["dv"], gw)
         else:
@@ -226,12 +243,12 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
         o["k"] = np.zeros(n)
         args = (P.h, rho_n, o["alpha"], w.ds, w.g, w.v, f.dphi, dt, True)
         if half:
-            o["err"] = D.dfsph_stiffness_half(s.x, v, hn, hc, rows, gw, *args, acc(1), o["k"])
+            o["err"] = D.dfsph_stiffness_half(s.x, v, hn, hc, ho, rows, gw, *args, acc(1), o["k"])
         else:
             o["err"] = D.dfsph_stiffness(s.x, v, fn, fc, gw, *args, o["k"])
         o["v"] = v.copy()
         if half:
-            D.dfsph_apply_half(s.x, o["v"], hn, hc, rows, gw, P.h, k, w.ds, w.g, f.dphi, dt,
+            D.dfsph_apply_half(s.x, o["v"], hn, hc, ho, rows, gw, P.h, k, w.ds, w.g, f.dphi, dt,
                                acc(3))
         else:
             D.dfsph_apply(s.x, o["v"], fn, fc, gw, P.h, k, w.ds, w.g, f.dphi, dt)
@@ -239,7 +256,7 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
                                                P.c0, P.viscosity / P.rest_density)
         o["a"], o["fdiv"] = np.zeros((n, 3)), np.zeros(n)
         if half:
-            D.dfsph_forces_half(s.x, v, o["rho"], hn, hc, rows, gw, 1.0 / vol, av, lam, eta2,
+            D.dfsph_forces_half(s.x, v, o["rho"], hn, hc, ho, rows, gw, 1.0 / vol, av, lam, eta2,
                                 f.g, acc(4), o["a"], o["fdiv"])
         else:
             D.dfsph_forces(s.x, v, o["rho"], fn, fc, gw, 1.0 / vol, av, lam, eta2, f.g, o["a"],
