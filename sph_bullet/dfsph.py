@@ -38,6 +38,11 @@ converges at the minimum iterations makes 7 pair passes instead of 12 (the first
 divergence apply, the force pass, two density stiffness passes and two applies; peer dam break,
 125k particles: see the README).
 
+Half lists (``neighbors.build_half_list_dense``, the default without surface tension): every
+pass above has a ``_half`` form that evaluates a pair once and adds j's share to j (README,
+"Half neighbour lists": the peer dam break 1.07-1.15x, the first pass alone 0.8x, since it
+adds 9 values a pair to j).
+
 Pair cache: the first pass also stores each pair's ``V W'(r)/r`` (float32, ``PAIR_CACHE``), and
 the later passes of the step (the force pass ``dfsph_forces``, every stiffness and apply pass)
 read it instead of evaluating the kernel and its square root and division: they become

@@ -20,12 +20,13 @@ self, report sec. 3.1). ``brute_force_neighbors`` is the O(n^2) reference of the
 
 Half lists (``build_half_list_dense``, the default of the wcsph and dfsph solvers without
 surface tension): each pair within h once, self left out, so a pair pass evaluates a pair once
-for both particles. Numba's CPU ``prange`` has no atomic add, so the passes split the rows into
-one contiguous run per thread (``row_chunks``); run c adds i's terms in registers and scatters
-j's into its own accumulator ``acc[c, j]`` (``HashGrid.scatter``: (runs, n, components)
-float64, 8 bytes a component per thread and particle), and a per-particle pass sums the runs
-(``take``). The sums are the full lists' to round-off, in an order that depends on the thread
-count. ``HashGrid.deg`` keeps each particle's full count (the time step's free particles, the
+for both particles. Numba's CPU ``prange`` has no atomic add, so the particles are dealt out in
+one contiguous run per thread (``run_bounds``) and a pass adds j's share of a pair only where j
+is in its own run; a pair across two runs is listed in both rows as a one-sided entry (i's
+share only), as in the full lists (``add_one_sided``). Each run finishes its own particles in
+the same thread, with one accumulator array (n, components) for all (``HashGrid.scatter``).
+The sums are the full lists' to round-off, in an order that depends on the thread count.
+``HashGrid.deg`` keeps each particle's full count (the time step's free particles, the
 capacity check).
 """
 from __future__ import annotations

@@ -97,7 +97,9 @@ class FluidParams:
                        cell ranges of the per-step reorder (same neighbours, faster; falls back
                        to the hash when the fluid is too spread out for a dense grid)
     max_neighbors      neighbour-list capacity per particle (0: twice the rest count, plus 8);
-                       overflow is an error that says so, never silent
+                       overflow is an error that says so, never silent. It counts neighbours
+                       in the full sense (self included) also where wcsph and dfsph use half
+                       lists (each pair once; their rows widen as needed)
     density_tolerance  DFSPH mean density error tolerance (relative)
     divergence_tolerance DFSPH divergence tolerance: the mean density change rate times dt, i.e.
                        the relative compression the remaining divergence would cause over one

@@ -66,8 +66,8 @@ def test_collisions_cached_mode_queries_pybullet_less():
 def test_memory_per_particle_is_under_a_kibibyte(preset):
     m = bench.memory_per_particle(40_000, preset, base=8_000)
     assert m["preset"] == preset
-    # measured at 40k: wcsph 570 bytes per particle, dfsph 972 (300 of them its pair cache);
-    # at 1M 569 and 965. The target is 1 KiB
+    # measured at 1M with full lists: wcsph 569 bytes per particle, dfsph 965 (300 of them its
+    # pair cache); with half lists 493 and 802. The target is 1 KiB
     assert 100.0 < m["bytes_per_particle"] < 1024.0
     assert np.isfinite(m["peak_rss"])
 
