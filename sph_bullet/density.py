@@ -39,34 +39,33 @@ def density_w(kind, r2, h):
     return cubic(r, h)
 
 
-@njit(parallel=True, cache=True, fastmath=True)
-def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, rho):
-    """rho_i = m sum_j W_ij (self included) + rho0 sum_c Phi(d_ci); writes ``rho``."""
-    n = x.shape[0]
-    n_walls = wall_d.shape[0]
-    for i in prange(n):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        zi = x[i, 2]
-        s = 0.0
-        for k in range(cnt[i]):
-            j = nbr[i, k]
-            rx = xi - x[j, 0]
-            ry = yi - x[j, 1]
-            rz = zi - x[j, 2]
-            s += density_w(kind, rx * rx + ry * ry + rz * rz, h)
-        b = 0.0
-        for c in range(n_walls):
-            b += table_lookup(phi, wall_d[c, i], h)
-        rho[i] = m * s + rho0 * b
+@njit(cache=True, fastmath=True, inline="always")
+def _w_pair(x, xi, j, h, kind):
+    """W of pair (i, j), ``xi`` particle i's position (a tuple, held in registers)."""
+    rx = xi[0] - x[j, 0]
+    ry = xi[1] - x[j, 1]
+    rz = xi[2] - x[j, 2]
+    return density_w(kind, rx * rx + ry * ry + rz * rz, h)
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _w_pair(x, i, j, h, kind):
-    rx = x[i, 0] - x[j, 0]
-    ry = x[i, 1] - x[j, 1]
-    rz = x[i, 2] - x[j, 2]
-    return density_w(kind, rx * rx + ry * ry + rz * rz, h)
+def _wall_volume(phi, wall_d, h, i):
+    """``sum_c Phi(d_ci)``: the walls' volume seen by particle i (in kernel units)."""
+    b = 0.0
+    for c in range(wall_d.shape[0]):
+        b += table_lookup(phi, wall_d[c, i], h)
+    return b
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, rho):
+    """rho_i = m sum_j W_ij (self included) + rho0 sum_c Phi(d_ci); writes ``rho``."""
+    for i in prange(x.shape[0]):
+        xi = (x[i, 0], x[i, 1], x[i, 2])
+        s = 0.0
+        for k in range(cnt[i]):
+            s += _w_pair(x, xi, nbr[i, k], h, kind)
+        rho[i] = m * s + rho0 * _wall_volume(phi, wall_d, h, i)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -76,24 +75,21 @@ def summation_density_half(x, nbr, cnt, one, rows, m, h, kind, rho0, wall_d, phi
     with j in the run, to ``acc[j]`` ((n, 1) zeros, left zero); the ``one[i]`` one-sided
     entries after them count for i only. Then ``rho_i = m (W(0) + sum) + rho0 sum_c Phi``
     over the run's particles. Writes ``rho``."""
-    n_walls = wall_d.shape[0]
     w0 = density_w(kind, 0.0, h)
     for g in prange(rows.shape[0] - 1):
         for i in range(rows[g], rows[g + 1]):
+            xi = (x[i, 0], x[i, 1], x[i, 2])
             s = 0.0
-            for k in range(cnt[i]):
+            own = cnt[i]
+            for k in range(own + one[i]):
                 j = nbr[i, k]
-                w = _w_pair(x, i, j, h, kind)
+                w = _w_pair(x, xi, j, h, kind)
                 s += w
-                acc[j, 0] += w
-            for k in range(cnt[i], cnt[i] + one[i]):
-                s += _w_pair(x, i, nbr[i, k], h, kind)
+                if k < own:  # j's share (the one-sided entries after them: i's only)
+                    acc[j, 0] += w
             acc[i, 0] += s
         for i in range(rows[g], rows[g + 1]):
-            b = 0.0
-            for c in range(n_walls):
-                b += table_lookup(phi, wall_d[c, i], h)
-            rho[i] = m * (w0 + acc[i, 0]) + rho0 * b
+            rho[i] = m * (w0 + acc[i, 0]) + rho0 * _wall_volume(phi, wall_d, h, i)
             acc[i, 0] = 0.0
 
 

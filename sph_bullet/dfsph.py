@@ -96,6 +96,93 @@ def _error_stiffness(div, rho_n, alpha, dt, density_mode):
     return err, err * alpha / dt
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _begin_pair(x, v, k_warm, xi, vi, j, ki, vol, h, kind, tiny2):
+    """(W, V W'/r, V grad W (3), |V grad W|^2, divergence term, k_i + k_j) of pair (i, j);
+    ``xi``, ``vi``: particle i's x and v as tuples (held in registers: the half-list passes
+    store to j between pairs, which would otherwise make every pair reload them)."""
+    rx = xi[0] - x[j, 0]
+    ry = xi[1] - x[j, 1]
+    rz = xi[2] - x[j, 2]
+    r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
+    gw = vol * accurate_dwdr(kind, r, h) * inv
+    gx = gw * rx
+    gy = gw * ry
+    gz = gw * rz
+    d = gx * (vi[0] - v[j, 0]) + gy * (vi[1] - v[j, 1]) + gz * (vi[2] - v[j, 2])
+    return (accurate_w(kind, r, h), gw, gx, gy, gz, gx * gx + gy * gy + gz * gz, d,
+            ki + k_warm[j])
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _div_pair(x, v, gw_pair, xi, vi, i, j, k):
+    return gw_pair[i, k] * ((vi[0] - v[j, 0]) * (xi[0] - x[j, 0])
+                            + (vi[1] - v[j, 1]) * (xi[1] - x[j, 1])
+                            + (vi[2] - v[j, 2]) * (xi[2] - x[j, 2]))
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _apply_pair(x, k_in, gw_pair, xi, i, j, k, ki):
+    gw = (ki + k_in[j]) * gw_pair[i, k]
+    return gw * (xi[0] - x[j, 0]), gw * (xi[1] - x[j, 1]), gw * (xi[2] - x[j, 2])
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _force_pair(x, v, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol, av, lam, eta2):
+    rx = xi[0] - x[j, 0]
+    ry = xi[1] - x[j, 1]
+    rz = xi[2] - x[j, 2]
+    gw = gw_pair[i, k]
+    vr = (vi[0] - v[j, 0]) * rx + (vi[1] - v[j, 1]) * ry + (vi[2] - v[j, 2]) * rz
+    c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
+        (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
+    return c * rx, c * ry, c * rz, gw * vr
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _begin_finish(i, w, sx, sy, sz, sq, dv, ax, ay, az, ki, m, h, rho0, wall_d, wall_n, phi,
+                  dphi, dt, rho, alpha, div, dv_warm):
+    """Particle i's outputs of the first pass from its pair sums (W, S, sum |V grad W|^2, the
+    divergence, sum (k_i + k_j) V grad W) and the walls: rho, alpha, div, dv_warm."""
+    b = 0.0
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    for c in range(wall_d.shape[0]):
+        d = wall_d[c, i]
+        b += table_lookup(phi, d, h)
+        if d < h:
+            s = table_lookup(dphi, d, h)
+            gx += s * wall_n[c, i, 0]
+            gy += s * wall_n[c, i, 1]
+            gz += s * wall_n[c, i, 2]
+    rho[i] = m * w + rho0 * b
+    # mirrored walls (k_b = k_i): D = (S + 2G).(S + G) + sum |V grad W|^2
+    den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
+        + (sz + 2.0 * gz) * (sz + gz) + sq
+    alpha[i] = 1.0 / den if den > 1e-9 else 0.0
+    div[i] = dv
+    dv_warm[i, 0] = -dt * (ax + 2.0 * ki * gx)
+    dv_warm[i, 1] = -dt * (ay + 2.0 * ki * gy)
+    dv_warm[i, 2] = -dt * (az + 2.0 * ki * gz)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _apply_finish(v, i, ax, ay, az, ki, h, wall_d, wall_n, dphi, dt):
+    """v_i -= dt (the pairs' sum (ax, ay, az) + the walls' 2 k_i grad Phi_i)."""
+    if ki != 0.0:
+        for c in range(wall_d.shape[0]):
+            d = wall_d[c, i]
+            if d < h:
+                s = 2.0 * ki * table_lookup(dphi, d, h)
+                ax += s * wall_n[c, i, 0]
+                ay += s * wall_n[c, i, 1]
+                az += s * wall_n[c, i, 2]
+    v[i, 0] -= dt * ax
+    v[i, 1] -= dt * ay
+    v[i, 2] -= dt * az
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi, k_warm, dt,
                 rho, alpha, div, dv_warm, gw_pair):
@@ -106,9 +193,10 @@ def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi
     (zeros: none). Writes rho, alpha, div, dv_warm, and the pair cache ``gw_pair[i, k] =
     V W'(r)/r`` of pair (i, nbr[i, k]) (so ``V grad W_ij = gw_pair[i, k] (x_i - x_j)``; float32
     or float64, the caller's array decides) for the solves' passes (PAIR_CACHE)."""
-    n_walls = wall_d.shape[0]
     tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
     for i in prange(x.shape[0]):
+        xi = (x[i, 0], x[i, 1], x[i, 2])
+        vi = (v[i, 0], v[i, 1], v[i, 2])
         ki = k_warm[i]
         w = 0.0
         sx = 0.0
@@ -120,50 +208,20 @@ def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi
         ay = 0.0
         az = 0.0
         for k in range(cnt[i]):
-            j = nbr[i, k]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
-            w += accurate_w(kind, r, h)  # one sqrt for W and W' (density_w takes its own)
-            gw = vol * accurate_dwdr(kind, r, h) * inv
+            wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k], ki, vol,
+                                                         h, kind, tiny2)
             gw_pair[i, k] = gw
-            gx = gw * rx
-            gy = gw * ry
-            gz = gw * rz
+            w += wij
             sx += gx
             sy += gy
             sz += gz
-            sq += gx * gx + gy * gy + gz * gz
-            dv += gx * (v[i, 0] - v[j, 0]) + gy * (v[i, 1] - v[j, 1]) + gz * (v[i, 2] - v[j, 2])
-            kk = ki + k_warm[j]
+            sq += g2
+            dv += d
             ax += kk * gx
             ay += kk * gy
             az += kk * gz
-        b = 0.0
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        for c in range(n_walls):
-            d = wall_d[c, i]
-            b += table_lookup(phi, d, h)
-            if d < h:
-                s = table_lookup(dphi, d, h)
-                nx = wall_n[c, i, 0]
-                ny = wall_n[c, i, 1]
-                nz = wall_n[c, i, 2]
-                gx += s * nx
-                gy += s * ny
-                gz += s * nz
-        rho[i] = m * w + rho0 * b
-        # mirrored walls (k_b = k_i): D = (S + 2G).(S + G) + sum |V grad W|^2
-        den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
-            + (sz + 2.0 * gz) * (sz + gz) + sq
-        alpha[i] = 1.0 / den if den > 1e-9 else 0.0
-        div[i] = dv
-        dv_warm[i, 0] = -dt * (ax + 2.0 * ki * gx)
-        dv_warm[i, 1] = -dt * (ay + 2.0 * ki * gy)
-        dv_warm[i, 2] = -dt * (az + 2.0 * ki * gz)
+        _begin_finish(i, w, sx, sy, sz, sq, dv, ax, ay, az, ki, m, h, rho0, wall_d, wall_n, phi,
+                      dphi, dt, rho, alpha, div, dv_warm)
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -207,12 +265,11 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
     n = x.shape[0]
     total = 0.0
     for i in prange(n):
+        xi = (x[i, 0], x[i, 1], x[i, 2])
+        vi = (v[i, 0], v[i, 1], v[i, 2])
         div = 0.0
         for k in range(cnt[i]):
-            j = nbr[i, k]
-            div += gw_pair[i, k] * ((v[i, 0] - v[j, 0]) * (x[i, 0] - x[j, 0])
-                                    + (v[i, 1] - v[j, 1]) * (x[i, 1] - x[j, 1])
-                                    + (v[i, 2] - v[j, 2]) * (x[i, 2] - x[j, 2]))
+            div += _div_pair(x, v, gw_pair, xi, vi, i, nbr[i, k], k)
         div += _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
         err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
@@ -224,30 +281,19 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
 def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, dt):
     """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i] (the pairs' ``V W'/r``
     from the pair cache of ``dfsph_begin``)."""
-    n_walls = wall_d.shape[0]
     for i in prange(x.shape[0]):
+        xi = (x[i, 0], x[i, 1], x[i, 2])
         ki = k_in[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
         for k in range(cnt[i]):
-            j = nbr[i, k]
-            gw = (ki + k_in[j]) * gw_pair[i, k]
-            ax += gw * (x[i, 0] - x[j, 0])
-            ay += gw * (x[i, 1] - x[j, 1])
-            az += gw * (x[i, 2] - x[j, 2])
-        if ki != 0.0:
-            for c in range(n_walls):
-                d = wall_d[c, i]
-                if d < h:
-                    s = 2.0 * ki * table_lookup(dphi, d, h)
-                    ax += s * wall_n[c, i, 0]
-                    ay += s * wall_n[c, i, 1]
-                    az += s * wall_n[c, i, 2]
+            fx, fy, fz = _apply_pair(x, k_in, gw_pair, xi, i, nbr[i, k], k, ki)
+            ax += fx
+            ay += fy
+            az += fz
         # v_i is read by neighbours in this pass only through k (not v), so in-place is safe
-        v[i, 0] -= dt * ax
-        v[i, 1] -= dt * ay
-        v[i, 2] -= dt * az
+        _apply_finish(v, i, ax, ay, az, ki, h, wall_d, wall_n, dphi, dt)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -263,24 +309,20 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
     ``wcsph_forces`` with p = 0 to float32 round-off (tested), without its kernel evaluations
     and pressure reads. Writes a, div."""
     for i in prange(x.shape[0]):
+        xi = (x[i, 0], x[i, 1], x[i, 2])
+        vi = (v[i, 0], v[i, 1], v[i, 2])
         ri = rho[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
         dv = 0.0
         for k in range(cnt[i]):
-            j = nbr[i, k]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            gw = gw_pair[i, k]
-            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
-            dv += gw * vr
-            c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
-                (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
-            ax += c * rx
-            ay += c * ry
-            az += c * rz
+            fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, xi, vi, i, nbr[i, k], k, ri,
+                                        inv_vol, av, lam, eta2)
+            ax += fx
+            ay += fy
+            az += fz
+            dv += d
         a[i, 0] = ax + g[0]
         a[i, 1] = ay + g[1]
         a[i, 2] = az + g[2]
@@ -295,31 +337,16 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
 # and pressure terms.
 
 
-@njit(cache=True, fastmath=True, inline="always")
-def _begin_pair(x, v, k_warm, i, j, ki, vol, h, kind, tiny2):
-    """(W, V W'/r, V grad W (3), |V grad W|^2, divergence term, k_i + k_j) of pair (i, j)."""
-    rx = x[i, 0] - x[j, 0]
-    ry = x[i, 1] - x[j, 1]
-    rz = x[i, 2] - x[j, 2]
-    r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
-    gw = vol * accurate_dwdr(kind, r, h) * inv
-    gx = gw * rx
-    gy = gw * ry
-    gz = gw * rz
-    d = gx * (v[i, 0] - v[j, 0]) + gy * (v[i, 1] - v[j, 1]) + gz * (v[i, 2] - v[j, 2])
-    return (accurate_w(kind, r, h), gw, gx, gy, gz, gx * gx + gy * gy + gz * gz, d,
-            ki + k_warm[j])
-
-
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, wall_n, phi,
                      dphi, k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
     """``dfsph_begin`` over half lists (``acc`` (n, 9)); the self pair adds ``W(0)``."""
-    n_walls = wall_d.shape[0]
     w0 = accurate_w(kind, 0.0, h)
     tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
+            xi = (x[i, 0], x[i, 1], x[i, 2])
+            vi = (v[i, 0], v[i, 1], v[i, 2])
             ki = k_warm[i]
             w = 0.0
             sx = 0.0
@@ -330,10 +357,11 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
             ax = 0.0
             ay = 0.0
             az = 0.0
-            for k in range(cnt[i]):
+            own = cnt[i]
+            for k in range(own + one[i]):
                 j = nbr[i, k]
-                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, i, j, ki, vol, h,
-                                                             kind, tiny2)
+                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, j, ki, vol,
+                                                             h, kind, tiny2)
                 gw_pair[i, k] = gw
                 w += wij
                 sx += gx
@@ -344,28 +372,16 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
                 ax += kk * gx
                 ay += kk * gy
                 az += kk * gz
-                acc[j, 0] += wij
-                acc[j, 1] -= gx
-                acc[j, 2] -= gy
-                acc[j, 3] -= gz
-                acc[j, 4] += g2
-                acc[j, 5] += d
-                acc[j, 6] -= kk * gx
-                acc[j, 7] -= kk * gy
-                acc[j, 8] -= kk * gz
-            for k in range(cnt[i], cnt[i] + one[i]):
-                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, i, nbr[i, k], ki,
-                                                             vol, h, kind, tiny2)
-                gw_pair[i, k] = gw
-                w += wij
-                sx += gx
-                sy += gy
-                sz += gz
-                sq += g2
-                dv += d
-                ax += kk * gx
-                ay += kk * gy
-                az += kk * gz
+                if k < own:  # j's share (the one-sided entries after them: i's only)
+                    acc[j, 0] += wij
+                    acc[j, 1] -= gx
+                    acc[j, 2] -= gy
+                    acc[j, 3] -= gz
+                    acc[j, 4] += g2
+                    acc[j, 5] += d
+                    acc[j, 6] -= kk * gx
+                    acc[j, 7] -= kk * gy
+                    acc[j, 8] -= kk * gz
             acc[i, 0] += w
             acc[i, 1] += sx
             acc[i, 2] += sy
@@ -376,39 +392,11 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
             acc[i, 7] += ay
             acc[i, 8] += az
         for i in range(rows[q], rows[q + 1]):
-            ki = k_warm[i]
-            sx = acc[i, 1]
-            sy = acc[i, 2]
-            sz = acc[i, 3]
-            b = 0.0
-            gx = 0.0
-            gy = 0.0
-            gz = 0.0
-            for c in range(n_walls):
-                d = wall_d[c, i]
-                b += table_lookup(phi, d, h)
-                if d < h:
-                    s = table_lookup(dphi, d, h)
-                    gx += s * wall_n[c, i, 0]
-                    gy += s * wall_n[c, i, 1]
-                    gz += s * wall_n[c, i, 2]
-            rho[i] = m * (w0 + acc[i, 0]) + rho0 * b
-            den = (sx + 2.0 * gx) * (sx + gx) + (sy + 2.0 * gy) * (sy + gy) \
-                + (sz + 2.0 * gz) * (sz + gz) + acc[i, 4]
-            alpha[i] = 1.0 / den if den > 1e-9 else 0.0
-            div[i] = acc[i, 5]
-            dv_warm[i, 0] = -dt * (acc[i, 6] + 2.0 * ki * gx)
-            dv_warm[i, 1] = -dt * (acc[i, 7] + 2.0 * ki * gy)
-            dv_warm[i, 2] = -dt * (acc[i, 8] + 2.0 * ki * gz)
+            _begin_finish(i, w0 + acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4],
+                          acc[i, 5], acc[i, 6], acc[i, 7], acc[i, 8], k_warm[i], m, h, rho0,
+                          wall_d, wall_n, phi, dphi, dt, rho, alpha, div, dv_warm)
             for c in range(9):
                 acc[i, c] = 0.0
-
-
-@njit(cache=True, fastmath=True, inline="always")
-def _div_pair(x, v, gw_pair, i, j, k):
-    return gw_pair[i, k] * ((v[i, 0] - v[j, 0]) * (x[i, 0] - x[j, 0])
-                            + (v[i, 1] - v[j, 1]) * (x[i, 1] - x[j, 1])
-                            + (v[i, 2] - v[j, 2]) * (x[i, 2] - x[j, 2]))
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -419,14 +407,16 @@ def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wa
     total = 0.0
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
+            xi = (x[i, 0], x[i, 1], x[i, 2])
+            vi = (v[i, 0], v[i, 1], v[i, 2])
             div = 0.0
-            for k in range(cnt[i]):
+            own = cnt[i]
+            for k in range(own + one[i]):
                 j = nbr[i, k]
-                d = _div_pair(x, v, gw_pair, i, j, k)
+                d = _div_pair(x, v, gw_pair, xi, vi, i, j, k)
                 div += d
-                acc[j, 0] += d
-            for k in range(cnt[i], cnt[i] + one[i]):
-                div += _div_pair(x, v, gw_pair, i, nbr[i, k], k)
+                if k < own:
+                    acc[j, 0] += d
             acc[i, 0] += div
         part = 0.0
         for i in range(rows[q], rows[q + 1]):
@@ -439,72 +429,38 @@ def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wa
     return total / max(n, 1)
 
 
-@njit(cache=True, fastmath=True, inline="always")
-def _apply_pair(x, k_in, gw_pair, i, j, k, ki):
-    gw = (ki + k_in[j]) * gw_pair[i, k]
-    return gw * (x[i, 0] - x[j, 0]), gw * (x[i, 1] - x[j, 1]), gw * (x[i, 2] - x[j, 2])
-
-
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_apply_half(x, v, nbr, cnt, one, rows, gw_pair, h, k_in, wall_d, wall_n, dphi, dt,
                      acc):
     """``dfsph_apply`` over half lists (``acc`` (n, 3)); updates v (a pass reads the
     neighbours' k and x only, so a run may update its particles before another is done)."""
-    n_walls = wall_d.shape[0]
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
+            xi = (x[i, 0], x[i, 1], x[i, 2])
             ki = k_in[i]
             ax = 0.0
             ay = 0.0
             az = 0.0
-            for k in range(cnt[i]):
+            own = cnt[i]
+            for k in range(own + one[i]):
                 j = nbr[i, k]
-                fx, fy, fz = _apply_pair(x, k_in, gw_pair, i, j, k, ki)
+                fx, fy, fz = _apply_pair(x, k_in, gw_pair, xi, i, j, k, ki)
                 ax += fx
                 ay += fy
                 az += fz
-                acc[j, 0] -= fx
-                acc[j, 1] -= fy
-                acc[j, 2] -= fz
-            for k in range(cnt[i], cnt[i] + one[i]):
-                fx, fy, fz = _apply_pair(x, k_in, gw_pair, i, nbr[i, k], k, ki)
-                ax += fx
-                ay += fy
-                az += fz
+                if k < own:
+                    acc[j, 0] -= fx
+                    acc[j, 1] -= fy
+                    acc[j, 2] -= fz
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az
         for i in range(rows[q], rows[q + 1]):
-            ki = k_in[i]
-            ax = acc[i, 0]
-            ay = acc[i, 1]
-            az = acc[i, 2]
+            _apply_finish(v, i, acc[i, 0], acc[i, 1], acc[i, 2], k_in[i], h, wall_d, wall_n,
+                          dphi, dt)
             acc[i, 0] = 0.0
             acc[i, 1] = 0.0
             acc[i, 2] = 0.0
-            if ki != 0.0:
-                for c in range(n_walls):
-                    d = wall_d[c, i]
-                    if d < h:
-                        s = 2.0 * ki * table_lookup(dphi, d, h)
-                        ax += s * wall_n[c, i, 0]
-                        ay += s * wall_n[c, i, 1]
-                        az += s * wall_n[c, i, 2]
-            v[i, 0] -= dt * ax
-            v[i, 1] -= dt * ay
-            v[i, 2] -= dt * az
-
-
-@njit(cache=True, fastmath=True, inline="always")
-def _force_pair(x, v, rho, gw_pair, i, j, k, ri, inv_vol, av, lam, eta2):
-    rx = x[i, 0] - x[j, 0]
-    ry = x[i, 1] - x[j, 1]
-    rz = x[i, 2] - x[j, 2]
-    gw = gw_pair[i, k]
-    vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
-    c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
-        (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
-    return c * rx, c * ry, c * rz, gw * vr
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -513,30 +469,27 @@ def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam,
     """``dfsph_forces`` over half lists (``acc`` (n, 4)). Writes a, div."""
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
+            xi = (x[i, 0], x[i, 1], x[i, 2])
+            vi = (v[i, 0], v[i, 1], v[i, 2])
             ri = rho[i]
             ax = 0.0
             ay = 0.0
             az = 0.0
             dv = 0.0
-            for k in range(cnt[i]):
+            own = cnt[i]
+            for k in range(own + one[i]):
                 j = nbr[i, k]
-                fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, i, j, k, ri, inv_vol, av, lam,
-                                            eta2)
-                ax += fx
-                ay += fy
-                az += fz
-                dv += d
-                acc[j, 0] -= fx
-                acc[j, 1] -= fy
-                acc[j, 2] -= fz
-                acc[j, 3] += d
-            for k in range(cnt[i], cnt[i] + one[i]):
-                fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, i, nbr[i, k], k, ri, inv_vol,
+                fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol,
                                             av, lam, eta2)
                 ax += fx
                 ay += fy
                 az += fz
                 dv += d
+                if k < own:
+                    acc[j, 0] -= fx
+                    acc[j, 1] -= fy
+                    acc[j, 2] -= fz
+                    acc[j, 3] += d
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az

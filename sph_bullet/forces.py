@@ -165,6 +165,48 @@ def viscosity_coefficients(visc, m, h, alpha, c0, nu):
     return av, lam, 0.01 * hs * hs
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _wcsph_pair(x, v, rho, p, xi, vi, ri, j, m, h, kind, pr, av, lam, eta2, kelager, kel, tiny2):
+    """Pair (i, j)'s term of ``wcsph_forces``: (a_x, a_y, a_z, div) of i; j's is
+    (-a_x, -a_y, -a_z, div). ``xi``, ``vi`` (tuples), ``ri``: particle i's x, v and rho."""
+    rx = xi[0] - x[j, 0]
+    ry = xi[1] - x[j, 1]
+    rz = xi[2] - x[j, 2]
+    r2 = rx * rx + ry * ry + rz * rz
+    r, inv = pair_r(r2, tiny2)
+    gw = accurate_dwdr(kind, r, h) * inv
+    rj = rho[j]
+    dvx = vi[0] - v[j, 0]
+    dvy = vi[1] - v[j, 1]
+    dvz = vi[2] - v[j, 2]
+    vr = dvx * rx + dvy * ry + dvz * rz
+    cg = gw * (-m * (pr + p[j] / (rj * rj))
+               + (av * min(vr, 0.0) + lam * vr) / ((r2 + eta2) * (ri + rj)))
+    fx = cg * rx
+    fy = cg * ry
+    fz = cg * rz
+    if kelager:
+        lv = kel / (ri * rj) * viscosity_lap(r, h)
+        fx -= lv * dvx
+        fy -= lv * dvy
+        fz -= lv * dvz
+    return fx, fy, fz, gw * vr
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _wcsph_walls(i, ax, ay, az, pr, rho0, wall_d, wall_n, dphi, h):
+    """(ax, ay, az) plus the mirrored wall pressure ``-2 p_i/rho_i^2 rho0 Phi'(d) n`` (pr =
+    p_i/rho_i^2) of every collider."""
+    for c in range(wall_d.shape[0]):
+        d = wall_d[c, i]
+        if d < h:
+            s = -2.0 * pr * rho0 * table_lookup(dphi, d, h)
+            ax += s * wall_n[c, i, 0]
+            ay += s * wall_n[c, i, 1]
+            az += s * wall_n[c, i, 2]
+    return ax, ay, az
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma, thr, g, rho0,
                  wall_d, wall_n, dphi, a, div):
@@ -248,35 +290,6 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
         div[i] = dv
 
 
-@njit(cache=True, fastmath=True, inline="always")
-def _wcsph_pair(x, v, rho, p, i, j, m, h, kind, pr, av, lam, eta2, kelager, kel, tiny2):
-    """Pair (i, j)'s term of ``wcsph_forces``: (a_x, a_y, a_z, div) of i; j's is
-    (-a_x, -a_y, -a_z, div)."""
-    rx = x[i, 0] - x[j, 0]
-    ry = x[i, 1] - x[j, 1]
-    rz = x[i, 2] - x[j, 2]
-    r2 = rx * rx + ry * ry + rz * rz
-    r, inv = pair_r(r2, tiny2)
-    gw = accurate_dwdr(kind, r, h) * inv
-    ri = rho[i]
-    rj = rho[j]
-    dvx = v[i, 0] - v[j, 0]
-    dvy = v[i, 1] - v[j, 1]
-    dvz = v[i, 2] - v[j, 2]
-    vr = dvx * rx + dvy * ry + dvz * rz
-    cg = gw * (-m * (pr + p[j] / (rj * rj))
-               + (av * min(vr, 0.0) + lam * vr) / ((r2 + eta2) * (ri + rj)))
-    fx = cg * rx
-    fy = cg * ry
-    fz = cg * rz
-    if kelager:
-        lv = kel / (ri * rj) * viscosity_lap(r, h)
-        fx -= lv * dvx
-        fy -= lv * dvy
-        fz -= lv * dvz
-    return fx, fy, fz, gw * vr
-
-
 @njit(parallel=True, cache=True, fastmath=True)
 def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, kind, visc, alpha, c0, nu, g,
                       rho0, wall_d, wall_n, dphi, acc, a, div):
@@ -284,53 +297,41 @@ def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, kind, visc, alpha
     explains ``cnt``, ``one`` and ``rows``): run ``g`` adds each pair's term to i and minus it
     to ``acc[j]`` ((n, 4) zeros, left zero: a and div) for j in the run; then the walls and
     gravity for the run's particles. Writes a, div."""
-    n_walls = wall_d.shape[0]
     tiny2 = (1e-9 * h) ** 2
     av, lam, eta2 = viscosity_coefficients(visc, m, h, alpha, c0, nu)
     kelager = visc == VISC_KELAGER
     kel = nu * rho0 * m
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            pr = p[i] / (rho[i] * rho[i])
+            xi = (x[i, 0], x[i, 1], x[i, 2])
+            vi = (v[i, 0], v[i, 1], v[i, 2])
+            ri = rho[i]
+            pr = p[i] / (ri * ri)
             ax = 0.0
             ay = 0.0
             az = 0.0
             dv = 0.0
-            for k in range(cnt[i]):
+            own = cnt[i]
+            for k in range(own + one[i]):
                 j = nbr[i, k]
-                fx, fy, fz, d = _wcsph_pair(x, v, rho, p, i, j, m, h, kind, pr, av, lam, eta2,
-                                            kelager, kel, tiny2)
+                fx, fy, fz, d = _wcsph_pair(x, v, rho, p, xi, vi, ri, j, m, h, kind, pr, av,
+                                            lam, eta2, kelager, kel, tiny2)
                 ax += fx
                 ay += fy
                 az += fz
                 dv += d
-                acc[j, 0] -= fx
-                acc[j, 1] -= fy
-                acc[j, 2] -= fz
-                acc[j, 3] += d
-            for k in range(cnt[i], cnt[i] + one[i]):
-                fx, fy, fz, d = _wcsph_pair(x, v, rho, p, i, nbr[i, k], m, h, kind, pr, av, lam,
-                                            eta2, kelager, kel, tiny2)
-                ax += fx
-                ay += fy
-                az += fz
-                dv += d
+                if k < own:  # j's share (the one-sided entries after them: i's only)
+                    acc[j, 0] -= fx
+                    acc[j, 1] -= fy
+                    acc[j, 2] -= fz
+                    acc[j, 3] += d
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az
             acc[i, 3] += dv
         for i in range(rows[q], rows[q + 1]):
-            ax = acc[i, 0]
-            ay = acc[i, 1]
-            az = acc[i, 2]
-            pr = p[i] / (rho[i] * rho[i])
-            for c in range(n_walls):
-                d = wall_d[c, i]
-                if d < h:
-                    s = -2.0 * pr * rho0 * table_lookup(dphi, d, h)
-                    ax += s * wall_n[c, i, 0]
-                    ay += s * wall_n[c, i, 1]
-                    az += s * wall_n[c, i, 2]
+            ax, ay, az = _wcsph_walls(i, acc[i, 0], acc[i, 1], acc[i, 2],
+                                      p[i] / (rho[i] * rho[i]), rho0, wall_d, wall_n, dphi, h)
             a[i, 0] = ax + g[0]
             a[i, 1] = ay + g[1]
             a[i, 2] = az + g[2]
