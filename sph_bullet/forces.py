@@ -215,7 +215,6 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
     anyway (times the particle volume: DFSPH's divergence, so its solver checks convergence in
     this pass, ``dfsph.py``)."""
     n = x.shape[0]
-    n_walls = wall_d.shape[0]
     do_st = sigma > 0.0
     tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0, dW/dr = 0) adds nothing, no branch
     # the viscosity models as loop constants, so the pair loop is branch-free and vectorises
@@ -272,13 +271,7 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
                 ax -= lv * dvx
                 ay -= lv * dvy
                 az -= lv * dvz
-        for c in range(n_walls):
-            d = wall_d[c, i]
-            if d < h:
-                s = -2.0 * pr * rho0 * table_lookup(dphi, d, h)
-                ax += s * wall_n[c, i, 0]
-                ay += s * wall_n[c, i, 1]
-                az += s * wall_n[c, i, 2]
+        ax, ay, az = _wcsph_walls(i, ax, ay, az, pr, rho0, wall_d, wall_n, dphi, h)
         if do_st:
             tx, ty, tz = _surface(cx, cy, cz, cl, sigma, thr)
             ax += tx / ri
