@@ -324,10 +324,7 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
             i1 = cell_start[L + 1]
             if i1 == i0:
                 continue
-            cx = L % nx
-            cy, cz = _row_yz(L // nx, nty)
-            x0 = max(cx - 1, 0)
-            x1 = min(cx + 1, nx - 1)
+            cx, cy, cz, x0, x1 = _cell(L, nx, nty)
             total = 0
             for z in range(max(cz - 1, 0), min(cz + 2, nz)):
                 for y in range(max(cy - 1, 0), min(cy + 2, ny)):
@@ -352,11 +349,36 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
 
 
 @njit(cache=True, inline="always")
-def run_bounds(cell_start, bounds, runs, g):
-    """Particles ``[lo, hi)`` of run ``g`` of ``runs``: the cell runs ``bounds`` dealt out in
+def _cell(L, nx, nty):
+    """(cx, cy, cz) of dense cell ``L`` and the x range [x0, x1] of its neighbour cells in a
+    row (``_row``), for both dense builds."""
+    cx = L % nx
+    cy, cz = _row_yz(L // nx, nty)
+    return cx, cy, cz, max(cx - 1, 0), min(cx + 1, nx - 1)
+
+
+@njit(cache=True, inline="always")
+def _run_cells(bounds, runs, g):
+    """Cells ``[c0, c1)`` of run ``g`` of ``runs``: the cell runs ``bounds`` dealt out in
     contiguous groups (equal particle counts, as ``balanced_cell_chunks`` made them)."""
     m = bounds.shape[0] - 1
-    return cell_start[bounds[g * m // runs]], cell_start[bounds[(g + 1) * m // runs]]
+    return bounds[g * m // runs], bounds[(g + 1) * m // runs]
+
+
+@njit(cache=True, inline="always")
+def run_bounds(cell_start, bounds, runs, g):
+    """Particles ``[lo, hi)`` of run ``g`` of ``runs`` (``_run_cells``)."""
+    c0, c1 = _run_cells(bounds, runs, g)
+    return cell_start[c0], cell_start[c1]
+
+
+@njit(cache=True)
+def run_starts(cell_start, bounds, rows):
+    """``rows[g]``: the first particle of run g of ``rows.shape[0] - 1`` (``run_bounds``), and
+    ``rows[-1]`` the end of the last; the passes' split of the half lists."""
+    runs = rows.shape[0] - 1
+    for g in range(runs):
+        rows[g], rows[g + 1] = run_bounds(cell_start, bounds, runs, g)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -395,16 +417,13 @@ def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, one, incoming
         nf = 0
         size = 512
         cid, cxs, cys, czs, r2s, sel = _scratch(size)
-        m = bounds.shape[0] - 1
-        for L in range(bounds[gr * m // runs], bounds[(gr + 1) * m // runs]):
+        c0, c1 = _run_cells(bounds, runs, gr)
+        for L in range(c0, c1):
             i0 = cell_start[L]
             i1 = cell_start[L + 1]
             if i1 == i0:
                 continue
-            cx = L % nx
-            cy, cz = _row_yz(L // nx, nty)
-            x0 = max(cx - 1, 0)
-            x1 = min(cx + 1, nx - 1)
+            cx, cy, cz, x0, x1 = _cell(L, nx, nty)
             total = 0
             for q in range(2):  # counted, then gathered
                 nc = 0
@@ -719,7 +738,9 @@ class HashGrid:
                 self.hnbr = np.empty((n, min(max(need + need // 4, width + 1),
                                              self.MAX_CAPACITY)), np.int32)
             return self._build_half(x)
-        self.rows = starts[bounds[np.arange(runs + 1) * m // runs]]
+        if self.rows.shape[0] != runs + 1:
+            self.rows = np.zeros(runs + 1, np.int64)
+        run_starts(starts, bounds, self.rows)
         most = int(self.deg.max()) if n else 0
         if most > self.capacity:
             self._overflowed(most, stacklevel=5)  # raises, or raises the capacity (the
