@@ -340,10 +340,14 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, wall_n, phi,
                      dphi, k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
-    """``dfsph_begin`` over half lists (``acc`` (n, 9)); the self pair adds ``W(0)``."""
+    """``dfsph_begin`` over half lists (``acc`` (n, 9)); the self pair adds ``W(0)``.
+
+    A row takes two loops (``forces`` SPLIT_ROWS): the pair terms into i's sums and a row buffer, which
+    vectorises as the full-list pass does, then j's shares from the buffer."""
     w0 = accurate_w(kind, 0.0, h)
     tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
     for q in prange(rows.shape[0] - 1):
+        b = np.empty((7, nbr.shape[1]))  # the row's W, V grad W, |V grad W|^2, div, k_i + k_j
         for i in range(rows[q], rows[q + 1]):
             xi = (x[i, 0], x[i, 1], x[i, 2])
             vi = (v[i, 0], v[i, 1], v[i, 2])
@@ -359,9 +363,8 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
             az = 0.0
             own = cnt[i]
             for k in range(own + one[i]):
-                j = nbr[i, k]
-                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, j, ki, vol,
-                                                             h, kind, tiny2)
+                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k], ki,
+                                                             vol, h, kind, tiny2)
                 gw_pair[i, k] = gw
                 w += wij
                 sx += gx
@@ -372,16 +375,24 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
                 ax += kk * gx
                 ay += kk * gy
                 az += kk * gz
-                if k < own:  # j's share (the one-sided entries after them: i's only)
-                    acc[j, 0] += wij
-                    acc[j, 1] -= gx
-                    acc[j, 2] -= gy
-                    acc[j, 3] -= gz
-                    acc[j, 4] += g2
-                    acc[j, 5] += d
-                    acc[j, 6] -= kk * gx
-                    acc[j, 7] -= kk * gy
-                    acc[j, 8] -= kk * gz
+                b[0, k] = wij
+                b[1, k] = gx
+                b[2, k] = gy
+                b[3, k] = gz
+                b[4, k] = g2
+                b[5, k] = d
+                b[6, k] = kk
+            for k in range(own):  # j's share (the one-sided entries after them: i's only)
+                j = nbr[i, k]
+                acc[j, 0] += b[0, k]
+                acc[j, 1] -= b[1, k]
+                acc[j, 2] -= b[2, k]
+                acc[j, 3] -= b[3, k]
+                acc[j, 4] += b[4, k]
+                acc[j, 5] += b[5, k]
+                acc[j, 6] -= b[6, k] * b[1, k]
+                acc[j, 7] -= b[6, k] * b[2, k]
+                acc[j, 8] -= b[6, k] * b[3, k]
             acc[i, 0] += w
             acc[i, 1] += sx
             acc[i, 2] += sy

@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .kernels import (accurate_dwdr, pair_r, poly6, poly6_grad_factor, poly6_lap, spiky_dwdr,
@@ -283,6 +284,15 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
         div[i] = dv
 
 
+# SPLIT_ROWS: a half-list pass whose pair terms are costly (this force pass, DFSPH's first pass)
+# takes a row in two loops: the pair terms into i's sums and a row buffer, a loop without
+# stores to other particles that vectorises as a full-list pass does, then j's shares from the
+# buffer. Measured on the peer dam break's state at t = 0.35 s (125k particles, 2 threads, one
+# process): this pass 1.2x faster, DFSPH's first pass 1.2x; the passes that only gather a few
+# operands (summation density, DFSPH's stiffness, apply and force passes) were 1.05-1.14x
+# slower so, and keep one loop.
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, kind, visc, alpha, c0, nu, g,
                       rho0, wall_d, wall_n, dphi, acc, a, div):
@@ -295,6 +305,7 @@ def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, kind, visc, alpha
     kelager = visc == VISC_KELAGER
     kel = nu * rho0 * m
     for q in prange(rows.shape[0] - 1):
+        b = np.empty((4, nbr.shape[1]))  # the row's pair terms (SPLIT_ROWS)
         for i in range(rows[q], rows[q + 1]):
             xi = (x[i, 0], x[i, 1], x[i, 2])
             vi = (v[i, 0], v[i, 1], v[i, 2])
@@ -306,18 +317,22 @@ def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, kind, visc, alpha
             dv = 0.0
             own = cnt[i]
             for k in range(own + one[i]):
-                j = nbr[i, k]
-                fx, fy, fz, d = _wcsph_pair(x, v, rho, p, xi, vi, ri, j, m, h, kind, pr, av,
-                                            lam, eta2, kelager, kel, tiny2)
+                fx, fy, fz, d = _wcsph_pair(x, v, rho, p, xi, vi, ri, nbr[i, k], m, h, kind, pr,
+                                            av, lam, eta2, kelager, kel, tiny2)
                 ax += fx
                 ay += fy
                 az += fz
                 dv += d
-                if k < own:  # j's share (the one-sided entries after them: i's only)
-                    acc[j, 0] -= fx
-                    acc[j, 1] -= fy
-                    acc[j, 2] -= fz
-                    acc[j, 3] += d
+                b[0, k] = fx
+                b[1, k] = fy
+                b[2, k] = fz
+                b[3, k] = d
+            for k in range(own):  # j's share (the one-sided entries after them: i's only)
+                j = nbr[i, k]
+                acc[j, 0] -= b[0, k]
+                acc[j, 1] -= b[1, k]
+                acc[j, 2] -= b[2, k]
+                acc[j, 3] += b[3, k]
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az
