@@ -31,10 +31,11 @@ from .state import FluidState, sample_block
 
 
 def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3,
-            reorder=True, spacing=0.02, half=True):
+            reorder=True, spacing=0.02, half=True, skin=0.0):
     """Throughput of a block of ``particles`` falling freely; ``half``: half neighbour lists
     where the solver has them (False: full lists, the baseline of ``benchmarks/core.py
-    --compare-lists``)."""
+    --compare-lists``); ``skin``: ``fluid.neighbor_skin`` (kept lists; the block falls as one,
+    so they are kept over the whole run: the figure of calm water, not of a splash)."""
     old = numba.get_num_threads()
     if threads:
         numba.set_num_threads(threads)
@@ -42,7 +43,7 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         side = round(particles ** (1 / 3))
         ext = side * spacing
         P = FluidParams.from_preset(preset, spacing=spacing, height=ext, dt=0.0,
-                                    cfl=0.4 if preset == "dfsph" else 0.2)
+                                    cfl=0.4 if preset == "dfsph" else 0.2, neighbor_skin=skin)
         x = sample_block([0, 0, 0], [ext, ext, ext], spacing)
         st = FluidState.from_positions(x, P.rest_density * spacing**3, P.rest_density)
         f = FluidSolver(P, st)
@@ -64,6 +65,7 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         return {"name": f"{preset}-{st.n}-{numba.get_num_threads()}t", "preset": preset,
                 "particles": int(st.n), "threads": numba.get_num_threads(), "steps": steps,
                 "repeats": repeats, "reorder": reorder, "half_lists": f.grid.half,
+                "neighbor_skin": skin, "builds_per_step": f.builds / max(f.builds + f.kept, 1),
                 "particle_steps_per_s": steps * st.n / med,
                 "us_per_particle_step": med * 1e6 / (steps * st.n),
                 "pairs_per_s": f.grid.pairs * steps / med, "first_step_s": first,

@@ -41,7 +41,8 @@ divergence apply, the force pass, two density stiffness passes and two applies; 
 Half lists (``neighbors.build_half_list_dense``, the default without surface tension): every
 pass above has a ``_half`` form that evaluates a pair once and adds j's share to j (README,
 "Half neighbour lists": the peer dam break 1.24-1.44x against full lists; the first pass alone
-0.8x, since it adds 9 values a pair to j, each a scalar load, add and store).
+0.8x in one loop, since its stores to j kept the row from vectorising; in two loops, the pair
+terms into a row buffer and then j's shares, 1.2x faster: ``forces`` SPLIT_ROWS).
 
 Pair cache: the first pass also stores each pair's ``V W'(r)/r`` (float32, ``PAIR_CACHE``), and
 the later passes of the step (the force pass ``dfsph_forces``, every stiffness and apply pass)

@@ -289,8 +289,8 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
 # stores to other particles that vectorises as a full-list pass does, then j's shares from the
 # buffer. Measured on the peer dam break's state at t = 0.35 s (125k particles, 2 threads, one
 # process): this pass 1.2x faster, DFSPH's first pass 1.2x; the passes that only gather a few
-# operands (summation density, DFSPH's stiffness, apply and force passes) were 1.05-1.14x
-# slower so, and keep one loop.
+# operands (summation density, DFSPH's apply and force passes) were 1.03-1.14x slower so, and
+# keep one loop.
 
 
 @njit(parallel=True, cache=True, fastmath=True)

@@ -502,6 +502,26 @@ def add_one_sided(cell_start, bounds, nbr, cnt, one, incoming, foreign, n_foreig
             incoming[j] = 0
 
 
+@njit(parallel=True, cache=True, fastmath=True)
+def max_moved2(x, x_ref, part):
+    """The largest squared displacement ``|x_i - x_ref_i|^2`` (the Verlet skin's test; ``part``
+    (chunks,) scratch, one per prange chunk)."""
+    n = x.shape[0]
+    chunks = part.shape[0]
+    for c in prange(chunks):
+        best = 0.0
+        for i in range(c * n // chunks, (c + 1) * n // chunks):
+            dx = x[i, 0] - x_ref[i, 0]
+            dy = x[i, 1] - x_ref[i, 1]
+            dz = x[i, 2] - x_ref[i, 2]
+            best = max(best, dx * dx + dy * dy + dz * dz)
+        part[c] = best
+    best = 0.0
+    for c in range(chunks):
+        best = max(best, part[c])
+    return best
+
+
 @njit(cache=True, inline="always")
 def _nearer(x, i, j, best2):
     rx = x[i, 0] - x[j, 0]

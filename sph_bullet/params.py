@@ -96,7 +96,15 @@ class FluidParams:
     neighbor_search    "hash": the report's spatial hash table every step; "cells": the dense
                        cell ranges of the per-step reorder (same neighbours, faster; falls back
                        to the hash when the fluid is too spread out for a dense grid)
-    max_neighbors      neighbour-list capacity per particle (0: twice the rest count, plus 8);
+    neighbor_skin      Verlet skin, a share of h: the lists hold the pairs within (1 + skin) h and
+                       are kept while no particle has moved more than skin h / 2 since they were
+                       built (then no pair within h can be missing), instead of being rebuilt every
+                       step. 0 (default): rebuilt every step. It pays where the fastest particle
+                       moves little per step: calm water with wcsph (rebuilt every 1-2 steps
+                       where spray flies at the acoustic step, so it does not pay there; README,
+                       "Kept neighbour lists")
+    max_neighbors      neighbour-list capacity per particle (0: twice the rest count within the
+                       lists' reach (1 + neighbor_skin) h, plus 8);
                        overflow is an error that says so, never silent. It counts neighbours
                        in the full sense (self included) also where wcsph and dfsph use half
                        lists (each pair once; their rows widen as needed)
@@ -143,6 +151,7 @@ class FluidParams:
     cfl: float = 0.2
     dt_max: float = 0.0
     max_neighbors: int = 0
+    neighbor_skin: float = 0.0
     neighbor_search: str = "cells"
     density_tolerance: float = 0.001
     divergence_tolerance: float = 0.001
@@ -213,6 +222,9 @@ class FluidParams:
                                                           or 8 <= self.max_neighbors <= 1024)):
             bad("max_neighbors", f"must be 0 (derived) or an integer in [8, 1024], "
                 f"got {self.max_neighbors!r}")
+        if not (isinstance(self.neighbor_skin, (int, float))
+                and not isinstance(self.neighbor_skin, bool) and 0.0 <= self.neighbor_skin <= 1.0):
+            bad("neighbor_skin", f"must lie in [0, 1] (a share of h), got {self.neighbor_skin!r}")
         if not 0.0 < self.density_tolerance < 0.1:
             bad("density_tolerance", f"must lie in (0, 0.1), got {self.density_tolerance}")
         if not 0.0 < self.divergence_tolerance < 0.1:
@@ -224,7 +236,8 @@ class FluidParams:
         c0 = self.sound_speed or 10.0 * v_fall
         stiffness = (self.gas_constant if self.preset == "seed"
                      else self.rest_density * c0 * c0 / self.gamma)
-        capacity = self.max_neighbors or int(2.0 * 4.0 / 3.0 * math.pi * (h / self.spacing) ** 3) + 8
+        reach = (1.0 + self.neighbor_skin) * h
+        capacity = self.max_neighbors or int(2.0 * 4.0 / 3.0 * math.pi * (reach / self.spacing) ** 3) + 8
         object.__setattr__(self, "capacity", capacity)
         object.__setattr__(self, "h", float(h))
         object.__setattr__(self, "radius", 0.5 * self.spacing)

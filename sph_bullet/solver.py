@@ -31,7 +31,7 @@ from .forces import (VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, 
 from .integrate import (euler_step, fast_free, free_allowance, leapfrog_step, max_norms,
                         split_speeds, stable_dt)
 from .kernels import KERNEL_NAMES, wall_moment_table, wall_tables, wall_viscosity_table
-from .neighbors import HashGrid, gather, gather_rows
+from .neighbors import HashGrid, gather, gather_rows, max_moved2
 from .params import FluidParams
 from .state import FluidState
 from .timers import PhaseTimer
@@ -120,7 +120,17 @@ class FluidSolver:
         self.g = np.asarray(gravity, dtype=np.float64).copy()
         self.walls = walls if walls is not None else WallData(0, state.n)
         self.timer = timer or PhaseTimer()
-        self.grid = HashGrid(state.n, params.h, params.capacity, grow=params.max_neighbors == 0)
+        # the lists reach (1 + neighbor_skin) h and are kept while every particle stays within
+        # half the skin of where they were built (``neighbors``)
+        self.skin = params.neighbor_skin * params.h
+        self.grid = HashGrid(state.n, params.h + self.skin, params.capacity,
+                             grow=params.max_neighbors == 0)
+        self._x_built = np.empty((0, 3))  # positions the kept lists were built at
+        self._moved = np.zeros(64)
+        self.builds = 0  # neighbour builds, and steps that kept the lists (``neighbors``)
+        self.kept = 0
+        self._built_for = None  # (half lists, reorder, search) of the last build
+        self._stale = False  # the lists are kept ones, built at ``_x_built``, not at x
         self.dens_kind = DENSITY_KERNEL[params.kernel]
         self.phi, self.dphi = wall_tables(params.h, params.kernel, params.spacing)
         hydro = params.wall_pressure == "hydrostatic" and params.preset != "seed"
@@ -163,15 +173,40 @@ class FluidSolver:
         s.t += dt
         s.steps += 1
 
-    def neighbors(self):
-        """Reorder the particles into cell order and build the neighbour lists."""
+    def neighbors(self, rebuild: bool = False):
+        """Reorder the particles into cell order and build the neighbour lists; with a skin
+        (``fluid.neighbor_skin``) keep the lists instead while they still hold every pair
+        within h (``lists_hold``), unless ``rebuild``."""
         s = self.state
         with self.timer("neighbors"):
+            want = (self.half_pairs and self.half_supported, self.reorder_particles, self.search)
+            if not rebuild and want == self._built_for and self.lists_hold():
+                self.kept += 1
+                self._stale = True
+                self._fresh = True
+                return
             if self.reorder_particles:
                 self.reorder(self.grid.spatial_order(s.x))
             self.grid.build(s.x, dense=self.reorder_particles and self.search == "cells",
                             half=self.half_pairs and self.half_supported)
+            self.builds += 1
+            self._built_for = want
+            self._stale = False
+            if self.skin > 0.0:
+                if self._x_built.shape != s.x.shape:
+                    self._x_built = np.empty_like(s.x)
+                self._x_built[:] = s.x
         self._fresh = True
+
+    def lists_hold(self) -> bool:
+        """Whether the lists of the last build still hold every pair within h: they reach
+        h + skin, so while no particle has moved more than skin / 2 since, no pair within h
+        can be missing (the Verlet criterion). False without a skin or for a changed particle
+        count."""
+        s = self.state
+        if self.skin <= 0.0 or self._x_built.shape != s.x.shape or self.grid.n != s.n:
+            return False
+        return max_moved2(s.x, self._x_built, self._moved) <= (0.5 * self.skin) ** 2
 
     def current_neighbors(self):
         """``neighbors`` unless they were built since the last step (by ``plan``). Whoever
@@ -180,6 +215,8 @@ class FluidSolver:
             self.neighbors()
 
     def reorder(self, order):
+        """Put every per-particle array into ``order`` (kept lists no longer apply)."""
+        self._built_for = None
         s = self.state
         for name in ("x", "v", "a"):
             arr = getattr(s, name)
@@ -257,6 +294,8 @@ class FluidSolver:
         """The step the free particles faster than ``v_cut`` allow: each may move its
         ``integrate.free_allowance`` (its clearance searched out to 2 h)."""
         P, s = self.params, self.state
+        if self._stale:
+            self.neighbors(rebuild=True)  # the clearance searches the cells of x, not of x_built
         if self._free_idx.shape[0] != s.n:
             self._free_idx = np.empty(s.n, np.int64)
         k = fast_free(s.v, self.grid.deg, self.walls.d, P.h, v_cut, self._free_idx)
