@@ -18,7 +18,6 @@ Each case runs a short abusive scene and reports what must hold, with its bound:
 """
 from __future__ import annotations
 
-import math
 import os
 import time
 import warnings

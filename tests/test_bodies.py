@@ -12,7 +12,6 @@ Tolerances:
 - Drift: over 2 s after release a floating box must stay within 5% of its edge (10 mm) of
   where it was let go (measured 0.3-10 mm for boxes of 4-10 spacings, 1.5 mm for this one).
 """
-import math
 import os
 
 import numpy as np

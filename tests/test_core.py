@@ -7,7 +7,6 @@ from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
 from sph_bullet.density import DENSITY_KERNEL, summation_density
 from sph_bullet.forces import VISC_MODEL, seed_forces, wcsph_forces
 from sph_bullet.kernels import KERNEL_NAMES
-from sph_bullet.neighbors import HashGrid
 
 S = 0.02
 
