@@ -2,7 +2,8 @@
 
 A checkpoint holds what the next step reads: the particle arrays (in their current, reordered
 order, so the neighbour lists and parallel sums come out the same), time, step count and the last
-step size, the Leapfrog's previous acceleration, the poses and velocities of kinematic colliders
+step size, the Leapfrog's previous acceleration, the positions kept neighbour lists were
+built at (``fluid.neighbor_skin``: the resumed run rebuilds the same lists from them), the poses and velocities of kinematic colliders
 and dynamic bodies, the escape count, and the run's bookkeeping (next recording frame, density
 error sums). A run resumed from it reproduces the uninterrupted run bit for bit with the same
 thread count (``tests/test_checkpoint.py``); with dynamic bodies PyBullet's contact warm-start
@@ -44,6 +45,9 @@ def _contents(sim, extra: dict | None = None) -> tuple[dict, dict]:
             "scene": getattr(sim, "scene_digest", ""), "extra": extra or {}}
     arrays = {k: getattr(s, k) for k in PARTICLE_ARRAYS}
     arrays.update(a_prev=sim.fluid.a_prev, bodies=sim.rigid_state())
+    x_built = sim.fluid.kept_lists_at()
+    if x_built is not None:
+        arrays["x_built"] = x_built
     return meta, arrays
 
 
@@ -57,6 +61,7 @@ def _apply(sim, meta: dict, arrays: dict):
     sim.escaped = int(meta["escaped"])
     sim.fluid.substep_warned = bool(meta["substep_warned"])
     sim.set_rigid_state(arrays["bodies"])
+    sim.fluid.restore_lists(arrays.get("x_built"))
 
 
 def save(path: str, sim, extra: dict | None = None) -> str:

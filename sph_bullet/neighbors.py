@@ -522,6 +522,59 @@ def max_moved2(x, x_ref, part):
     return best
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _within(x, xi, j, cut2):
+    rx = xi[0] - x[j, 0]
+    ry = xi[1] - x[j, 1]
+    rz = xi[2] - x[j, 2]
+    return rx * rx + ry * ry + rz * rz < cut2
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def refine_half_lists(x, cut, rows, knbr, kcnt, kone, nbr, cnt, one, incoming, deg):
+    """The pairs of the kept half lists (``knbr``, ``kcnt``, ``kone``: built with a skin) that
+    lie within ``cut`` of each other now, into ``nbr``, ``cnt``, ``one`` (the same runs
+    ``rows``, scattered entries first, then one-sided ones); ``deg`` the full counts, self
+    included (``incoming``: zeros, left zero). A pass over the lists, not over the cells: the
+    per-step half of kept lists (``FluidSolver.neighbors``), so every pair pass sees the pairs
+    within h only."""
+    cut2 = cut * cut
+    for g in prange(rows.shape[0] - 1):
+        for i in range(rows[g], rows[g + 1]):
+            xi = (x[i, 0], x[i, 1], x[i, 2])
+            own = kcnt[i]
+            k = 0
+            for q in range(own):
+                j = knbr[i, q]
+                keep = _within(x, xi, j, cut2)
+                nbr[i, k] = j
+                k += keep
+                incoming[j] += keep  # j is in this run
+            cnt[i] = k
+            for q in range(own, own + kone[i]):
+                j = knbr[i, q]
+                nbr[i, k] = j
+                k += _within(x, xi, j, cut2)
+            one[i] = k - cnt[i]
+        for i in range(rows[g], rows[g + 1]):
+            deg[i] = 1 + cnt[i] + one[i] + incoming[i]
+            incoming[i] = 0
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def refine_lists(x, cut, knbr, kcnt, nbr, cnt):
+    """``refine_half_lists`` for full lists (self included: r = 0)."""
+    cut2 = cut * cut
+    for i in prange(x.shape[0]):
+        xi = (x[i, 0], x[i, 1], x[i, 2])
+        k = 0
+        for q in range(kcnt[i]):
+            j = knbr[i, q]
+            nbr[i, k] = j
+            k += _within(x, xi, j, cut2)
+        cnt[i] = k
+
+
 @njit(cache=True, inline="always")
 def _nearer(x, i, j, best2):
     rx = x[i, 0] - x[j, 0]
@@ -617,11 +670,15 @@ class HashGrid:
     MAX_CAPACITY = 1024
     HALF_WIDTH = 0.6  # the half lists' first row width, as a share of the capacity (grows)
 
-    def __init__(self, n: int, h: float, capacity: int, grow: bool = False):
+    def __init__(self, n: int, h: float, capacity: int, grow: bool = False,
+                 cut: float | None = None):
         """``grow``: on overflow, reallocate with room for the densest particle (up to
         ``MAX_CAPACITY``, with one warning) instead of raising; the capacity was derived, not
-        set by the user."""
+        set by the user. ``cut`` (< h): the lists are built to reach h (the cell size) and
+        kept, and ``refine`` gives the pairs within ``cut`` at the positions of the moment
+        (the lists of a Verlet skin, ``FluidSolver.neighbors``)."""
         self.h = float(h)
+        self.cut = float(cut) if cut else self.h
         self.capacity = int(capacity)
         self.grow = grow
         self.resize(n)
@@ -651,6 +708,7 @@ class HashGrid:
         self._foreign = np.zeros((0, 0, 2), np.int32)
         self._n_foreign = np.zeros(0, np.int64)
         self.overflow = np.zeros(2, np.int64)
+        self._kept = None  # (nbr, cnt, one) as built, when ``cut`` < h
 
     def spatial_order(self, x):
         """Order that puts particles into cell order (x fastest), for the reorder; the hash
@@ -680,8 +738,39 @@ class HashGrid:
         ``dense``: ``x`` was just put into the order of ``spatial_order`` (and that order was
         dense), so the dense cell ranges serve; otherwise the report's hash table is built.
         ``half``: half lists (``build_half_list_dense``) where the order is dense; ``half``
-        afterwards says which were built (the hash table gives full lists).
+        afterwards says which were built (the hash table gives full lists). With ``cut`` < h
+        the lists as built are kept apart and ``refine`` gives those within ``cut``.
         """
+        self._build(x, dense, half)
+        if self.cut < self.h:
+            built = (self.hnbr, self.hcnt, self.hone) if self.half else (self.nbr, self.cnt, None)
+            spare = self._kept if self._kept is not None else (None, None, None)
+            self._kept = built
+            # the refined lists go into the spare arrays (the last build's), same shapes
+            nbr = spare[0] if spare[0] is not None and spare[0].shape == built[0].shape \
+                else np.empty_like(built[0])
+            cnt = spare[1] if spare[1] is not None and spare[1].shape == built[1].shape \
+                else np.empty_like(built[1])
+            if self.half:
+                one = spare[2] if spare[2] is not None and spare[2].shape == built[2].shape \
+                    else np.empty_like(built[2])
+                self.hnbr, self.hcnt, self.hone = nbr, cnt, one
+            else:
+                self.nbr, self.cnt = nbr, cnt
+                self.deg = self.cnt
+            self.refine(x)
+
+    def refine(self, x):
+        """The kept lists' pairs within ``cut`` at ``x`` into the lists the passes read
+        (``cut`` < h only)."""
+        knbr, kcnt, kone = self._kept
+        if self.half:
+            refine_half_lists(x, self.cut, self.rows, knbr, kcnt, kone, self.hnbr, self.hcnt,
+                              self.hone, self._incoming, self.deg)
+        else:
+            refine_lists(x, self.cut, knbr, kcnt, self.nbr, self.cnt)
+
+    def _build(self, x, dense: bool = False, half: bool = False):
         self.overflow[0] = 0
         self.used_dense = bool(dense and self.dense_cells >= 0)
         self.half = bool(half and self.used_dense)
@@ -701,7 +790,7 @@ class HashGrid:
                                 self.cnt, self.overflow)
         if self._overflowed(int(self.overflow[0])):
             self.nbr = np.empty((self.n, self.capacity), np.int32)
-            return self.build(x, dense)
+            return self._build(x, dense)
 
     def _overflowed(self, need: int, stacklevel: int = 4) -> bool:
         """``need`` neighbours (0: none over) against the capacity: False when they fit;

@@ -46,7 +46,7 @@ _PRESET_DEFAULTS = {
     "wcsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
         alpha=0.1, surface_tension=0.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
-        contact_distance=0.5,
+        contact_distance=0.5, neighbor_skin=0.1,
     ),
     "dfsph": dict(
         kernel="cubic", rest_density=1000.0, viscosity=1.0e-3, viscosity_model="artificial",
@@ -99,10 +99,11 @@ class FluidParams:
     neighbor_skin      Verlet skin, a share of h: the lists hold the pairs within (1 + skin) h and
                        are kept while no particle has moved more than skin h / 2 since they were
                        built (then no pair within h can be missing), instead of being rebuilt every
-                       step. 0 (default): rebuilt every step. It pays where the fastest particle
-                       moves little per step: calm water with wcsph (rebuilt every 1-2 steps
-                       where spray flies at the acoustic step, so it does not pay there; README,
-                       "Kept neighbour lists")
+                       step; each step a pass over them keeps the pairs within h for the pair
+                       passes. 0: rebuilt every step (dfsph, seed); wcsph 0.1, whose acoustic step
+                       moves the water little (README, "Kept neighbour lists": the peer dam break
+                       1.14x, a calm tank 1.5-1.6x; dfsph's CFL step moves the fastest particle
+                       0.2 h, so its lists would be rebuilt every step anyway)
     max_neighbors      neighbour-list capacity per particle (0: twice the rest count within the
                        lists' reach (1 + neighbor_skin) h, plus 8);
                        overflow is an error that says so, never silent. It counts neighbours

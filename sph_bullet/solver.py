@@ -124,7 +124,8 @@ class FluidSolver:
         # half the skin of where they were built (``neighbors``)
         self.skin = params.neighbor_skin * params.h
         self.grid = HashGrid(state.n, params.h + self.skin, params.capacity,
-                             grow=params.max_neighbors == 0)
+                             grow=params.max_neighbors == 0,
+                             cut=params.h if self.skin > 0.0 else None)
         self._x_built = np.empty((0, 3))  # positions the kept lists were built at
         self._moved = np.zeros(64)
         self.builds = 0  # neighbour builds, and steps that kept the lists (``neighbors``)
@@ -176,11 +177,14 @@ class FluidSolver:
     def neighbors(self, rebuild: bool = False):
         """Reorder the particles into cell order and build the neighbour lists; with a skin
         (``fluid.neighbor_skin``) keep the lists instead while they still hold every pair
-        within h (``lists_hold``), unless ``rebuild``."""
+        within h (``lists_hold``), unless ``rebuild``, and take from them the pairs within h
+        at the current positions (``HashGrid.refine``: a pass over the lists, not the cells),
+        so that the pair passes read no pair of the skin."""
         s = self.state
         with self.timer("neighbors"):
             want = (self.half_pairs and self.half_supported, self.reorder_particles, self.search)
             if not rebuild and want == self._built_for and self.lists_hold():
+                self.grid.refine(s.x)  # the kept lists' pairs within h now
                 self.kept += 1
                 self._stale = True
                 self._fresh = True
@@ -207,6 +211,33 @@ class FluidSolver:
         if self.skin <= 0.0 or self._x_built.shape != s.x.shape or self.grid.n != s.n:
             return False
         return max_moved2(s.x, self._x_built, self._moved) <= (0.5 * self.skin) ** 2
+
+    def kept_lists_at(self):
+        """The positions the kept lists were built at (a checkpoint saves them), or None
+        when the lists are rebuilt every step."""
+        if self.skin > 0.0 and self._built_for is not None:
+            return self._x_built
+        return None
+
+    def restore_lists(self, x_built):
+        """Rebuild the kept lists a checkpoint's run had, from the positions they were built
+        at (``kept_lists_at``; None: none kept, the next step builds). The particles are still
+        in the cell order of ``x_built`` (kept lists are not reordered), so the build gives
+        the same lists, and a resumed run reproduces the uninterrupted one bit for bit."""
+        self._fresh = False
+        self._built_for = None
+        if x_built is None or self.skin <= 0.0 or x_built.shape != self.state.x.shape:
+            return
+        with self.timer("neighbors"):
+            self.grid.spatial_order(x_built)  # the cells of x_built (the order is theirs)
+            self.grid.build(x_built, dense=self.reorder_particles and self.search == "cells",
+                            half=self.half_pairs and self.half_supported)
+        if self._x_built.shape != x_built.shape:
+            self._x_built = np.empty_like(x_built)
+        self._x_built[:] = x_built
+        self._built_for = (self.half_pairs and self.half_supported, self.reorder_particles,
+                           self.search)
+        self._stale = True
 
     def current_neighbors(self):
         """``neighbors`` unless they were built since the last step (by ``plan``). Whoever

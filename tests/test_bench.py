@@ -53,12 +53,12 @@ def test_half_and_full_lists_count_the_same_pairs_and_compare_in_one_process(cap
 
 def test_bench_with_a_skin_keeps_the_lists_and_compares_in_one_process():
     """The falling block moves as one: with a skin its lists are kept after the first build;
-    the lists reach 1.1 h, so they hold more pairs, at most the volume's 1.1^3 more."""
+    the passes read the kept lists' pairs within h only, so the same pairs as without."""
     a = bench.measure(2000, "wcsph", steps=4, repeats=1)
     b = bench.measure(2000, "wcsph", steps=4, repeats=1, skin=0.1)
     assert a["builds_per_step"] == 1.0 and a["neighbor_skin"] == 0.0
     assert b["builds_per_step"] < 0.5 and b["neighbor_skin"] == 0.1
-    assert a["pairs_per_particle"] < b["pairs_per_particle"] <= 1.331 * a["pairs_per_particle"]
+    assert b["pairs_per_particle"] == a["pairs_per_particle"]
     import sys
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
     import core

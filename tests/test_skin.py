@@ -1,7 +1,8 @@
 """Kept neighbour lists (``fluid.neighbor_skin``, a Verlet skin): the lists reach (1 + skin) h
-and are kept while no particle has moved more than skin h / 2 since their build. They must
-hold every pair within h at every step they are kept, rebuild when a particle moves further,
-and give the runs of lists rebuilt every step."""
+and are kept while no particle has moved more than skin h / 2 since their build; each step
+the passes read the kept lists' pairs within h (``HashGrid.refine``). Those must be exactly
+the pairs within h at every step, the lists rebuilt when a particle moves further, and the
+runs those of lists rebuilt every step."""
 import numpy as np
 import pytest
 
@@ -46,7 +47,8 @@ def test_skin_is_validated_and_widens_the_derived_capacity():
                                               ("dfsph", True, 0.6)])
 def test_kept_lists_hold_every_pair_within_h(preset, half, skin):
     """A splashing block (random velocities up to 1.5 m/s): at every step the lists are kept,
-    each pair within h of the current positions is among them; some steps keep, some rebuild
+    the passes' lists hold exactly the pairs within h of the current positions, and ``deg``
+    counts them; some steps keep, some rebuild
     (dfsph's CFL step moves the fastest particle 0.2 h: a skin of 0.6 h keeps them 1-2 steps)."""
     P = FluidParams.from_preset(preset, spacing=S, height=0.2, neighbor_skin=skin)
     x = sample_block((0, 0, 0), (0.16, 0.16, 0.16), S)
@@ -59,7 +61,13 @@ def test_kept_lists_hold_every_pair_within_h(preset, half, skin):
         f.step(f.plan()[0])
         f.neighbors()
         if f._stale:
-            assert _pairs_within(f.state.x, P.h) <= _pairs_listed(f)
+            within = _pairs_within(f.state.x, P.h)
+            assert _pairs_listed(f) == within
+            deg = np.ones(f.state.n, np.int64)
+            for i, j in within:
+                deg[i] += 1
+                deg[j] += 1
+            np.testing.assert_array_equal(f.grid.deg, deg)
             checked += 1
     assert checked >= 5 and f.builds >= 3, (checked, f.builds)
     assert f.grid.half == half
@@ -86,7 +94,10 @@ def test_lists_rebuild_when_a_particle_moves_past_half_the_skin():
 
 
 def test_no_skin_rebuilds_every_step():
-    P = FluidParams.from_preset("wcsph", spacing=S, height=0.2)
+    assert FluidParams.from_preset("wcsph").neighbor_skin == 0.1  # the presets' defaults
+    assert FluidParams.from_preset("dfsph").neighbor_skin == 0.0
+    assert FluidParams.from_preset("seed").neighbor_skin == 0.0
+    P = FluidParams.from_preset("wcsph", spacing=S, height=0.2, neighbor_skin=0.0)
     x = sample_block((0, 0, 0), (0.1, 0.1, 0.1), S)
     f = FluidSolver(P, FluidState.from_positions(x, P.rest_density * S**3, P.rest_density))
     for _ in range(3):
@@ -129,3 +140,33 @@ def test_tank_run_with_kept_lists_equals_the_rebuilt_one(preset):
     assert np.abs(a.p[oa] - b.p[ob]).max() < 1e-6 * np.abs(a.p).max()
     for sim in sims:
         sim.close()
+
+
+def test_checkpoint_with_kept_lists_resumes_bit_for_bit(tmp_path):
+    """Saved while the lists are kept: the file holds the positions they were built at, and the
+    resumed run rebuilds the same lists from them (built at the resume instead, they would
+    list the particles in another order, and the sums would differ in round-off)."""
+    import os
+    from sph_bullet import checkpoint
+    from sph_bullet.config import load_scene
+    from sph_bullet.neighbors import HashGrid
+    from sph_bullet.simulation import Simulation
+    sc = load_scene(os.path.join(os.path.dirname(__file__), "..", "scenes", "dam_break.toml"))
+    a, b = Simulation.from_scene(sc), Simulation.from_scene(sc)
+    while a.state.t < 0.1 or not (a.fluid._stale and a.fluid.kept > 2):
+        a.step()
+        a.fluid.neighbors()  # what the next step does first
+    # particles have changed cells since the build: lists built now would differ
+    g = HashGrid(a.state.n, a.fluid.grid.h, a.params.capacity)
+    assert (g.spatial_order(a.state.x) != np.arange(a.state.n)).any()
+    path = checkpoint.save(str(tmp_path / "kept.npz"), a)
+    assert "x_built" in checkpoint.read(path)[1]
+    checkpoint.restore(path, b)
+    for sim in (a, b):
+        for _ in range(10):
+            sim.step()
+    assert b.fluid.kept > 0
+    for k in ("x", "v", "rho", "p", "ids"):
+        np.testing.assert_array_equal(getattr(a.state, k), getattr(b.state, k), err_msg=k)
+    a.close()
+    b.close()
