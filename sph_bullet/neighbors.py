@@ -664,7 +664,9 @@ class HashGrid:
     row i of ``hnbr`` holds ``hcnt[i]`` pairs scattered to j, then ``hone[i]`` one-sided
     entries; ``rows`` (runs + 1) the particles of each run, one per thread, and ``scatter(c)``
     the passes' accumulators. Either way ``deg`` (n,) is each particle's neighbour count in
-    the full sense, self included.
+    the full sense, self included. With ``cut`` < h (a Verlet skin) these are the pairs within
+    ``cut`` of the last ``build`` or ``refine``, taken from the lists as built (to h), which
+    are kept apart.
     """
 
     MAX_CAPACITY = 1024

@@ -182,7 +182,7 @@ class FluidSolver:
         so that the pair passes read no pair of the skin."""
         s = self.state
         with self.timer("neighbors"):
-            want = (self.half_pairs and self.half_supported, self.reorder_particles, self.search)
+            want = self._list_kind()
             if not rebuild and want == self._built_for and self.lists_hold():
                 self.grid.refine(s.x)  # the kept lists' pairs within h now
                 self.kept += 1
@@ -191,8 +191,7 @@ class FluidSolver:
                 return
             if self.reorder_particles:
                 self.reorder(self.grid.spatial_order(s.x))
-            self.grid.build(s.x, dense=self.reorder_particles and self.search == "cells",
-                            half=self.half_pairs and self.half_supported)
+            self._build(s.x, want)
             self.builds += 1
             self._built_for = want
             self._stale = False
@@ -228,16 +227,24 @@ class FluidSolver:
         self._built_for = None
         if x_built is None or self.skin <= 0.0 or x_built.shape != self.state.x.shape:
             return
+        kind = self._list_kind()
         with self.timer("neighbors"):
             self.grid.spatial_order(x_built)  # the cells of x_built (the order is theirs)
-            self.grid.build(x_built, dense=self.reorder_particles and self.search == "cells",
-                            half=self.half_pairs and self.half_supported)
+            self._build(x_built, kind)
         if self._x_built.shape != x_built.shape:
             self._x_built = np.empty_like(x_built)
         self._x_built[:] = x_built
-        self._built_for = (self.half_pairs and self.half_supported, self.reorder_particles,
-                           self.search)
+        self._built_for = kind
         self._stale = True
+
+    def _list_kind(self) -> tuple:
+        """(half lists, reorder, search): what a build now makes; kept lists of another kind
+        are rebuilt."""
+        return (self.half_pairs and self.half_supported, self.reorder_particles, self.search)
+
+    def _build(self, x, kind):
+        half, reorder, search = kind
+        self.grid.build(x, dense=reorder and search == "cells", half=half)
 
     def current_neighbors(self):
         """``neighbors`` unless they were built since the last step (by ``plan``). Whoever
