@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import assert_same_states
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
 from sph_bullet.neighbors import HashGrid, NeighborOverflow, brute_force_neighbors
 
@@ -189,15 +190,9 @@ def test_tank_runs_with_walls_on_half_lists_equal_full_lists(preset):
     for sim in sims:
         for _ in range(10):
             sim.step()
-    a, b = (sim.state for sim in sims)
     assert sims[1].fluid.grid.half and not sims[0].fluid.grid.half
     assert sims[1].walls.count > 0
-    oa, ob = a.order_by_id(), b.order_by_id()
-    vs = np.abs(a.v).max()
-    assert vs > 1e-3
-    assert np.abs(a.x[oa] - b.x[ob]).max() < 1e-9
-    assert np.abs(a.v[oa] - b.v[ob]).max() < 1e-7 * vs
-    assert np.abs(a.p[oa] - b.p[ob]).max() < 1e-7 * np.abs(a.p).max()
+    assert_same_states(sims[0].state, sims[1].state, 1e-9, 1e-7, 1e-7)
     for sim in sims:
         sim.close()
 

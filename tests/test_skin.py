@@ -6,6 +6,7 @@ runs those of lists rebuilt every step."""
 import numpy as np
 import pytest
 
+from conftest import assert_same_states
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
 from sph_bullet.params import ConfigError
 from sph_bullet.validate import _tank_sim
@@ -131,13 +132,7 @@ def test_tank_run_with_kept_lists_equals_the_rebuilt_one(preset):
         for _ in range(20):
             sim.step()
     assert sims[1].fluid.kept > 0 and sims[0].fluid.kept == 0
-    a, b = (sim.state for sim in sims)
-    oa, ob = a.order_by_id(), b.order_by_id()
-    vs = np.abs(a.v).max()
-    assert vs > 1e-3
-    assert np.abs(a.x[oa] - b.x[ob]).max() < 1e-9
-    assert np.abs(a.v[oa] - b.v[ob]).max() < 1e-6 * vs
-    assert np.abs(a.p[oa] - b.p[ob]).max() < 1e-6 * np.abs(a.p).max()
+    assert_same_states(sims[0].state, sims[1].state, 1e-9, 1e-6, 1e-6)
     for sim in sims:
         sim.close()
 
