@@ -35,7 +35,8 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
     """Throughput of a block of ``particles`` falling freely; ``half``: half neighbour lists
     where the solver has them (False: full lists, the baseline of ``benchmarks/core.py
     --compare-lists``); ``skin``: ``fluid.neighbor_skin`` (kept lists; the block falls as one,
-    so they are kept over the whole run: the figure of calm water, not of a splash)."""
+    so they are kept over the whole run: the figure of calm water, not of a splash; None: the
+    preset's own). The throughput cases rebuild the lists every step (0)."""
     old = numba.get_num_threads()
     if threads:
         numba.set_num_threads(threads)
@@ -43,7 +44,8 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         side = round(particles ** (1 / 3))
         ext = side * spacing
         P = FluidParams.from_preset(preset, spacing=spacing, height=ext, dt=0.0,
-                                    cfl=0.4 if preset == "dfsph" else 0.2, neighbor_skin=skin)
+                                    cfl=0.4 if preset == "dfsph" else 0.2,
+                                    **({} if skin is None else {"neighbor_skin": skin}))
         x = sample_block([0, 0, 0], [ext, ext, ext], spacing)
         st = FluidState.from_positions(x, P.rest_density * spacing**3, P.rest_density)
         f = FluidSolver(P, st)
@@ -65,7 +67,7 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         return {"name": f"{preset}-{st.n}-{numba.get_num_threads()}t", "preset": preset,
                 "particles": int(st.n), "threads": numba.get_num_threads(), "steps": steps,
                 "repeats": repeats, "reorder": reorder, "half_lists": f.grid.half,
-                "neighbor_skin": skin, "builds_per_step": f.builds / max(f.builds + f.kept, 1),
+                "neighbor_skin": P.neighbor_skin, "builds_per_step": f.builds / max(f.builds + f.kept, 1),
                 "particle_steps_per_s": steps * st.n / med,
                 "us_per_particle_step": med * 1e6 / (steps * st.n),
                 "pairs_per_s": f.grid.pairs * steps / med, "first_step_s": first,
@@ -122,7 +124,7 @@ def scaling(cases: list[dict], preset: str = "wcsph") -> dict:
 _MEMORY = """
 import json
 from sph_bullet.bench import measure
-r = measure(%d, %r, steps=3, repeats=1)
+r = measure(%d, %r, steps=3, repeats=1, skin=None)
 hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]
 print(json.dumps({"particles": r["particles"], "peak_rss": int(hwm) * 1024}))
 """
@@ -132,7 +134,8 @@ def memory_per_particle(particles: int = 1_000_000, preset: str = "wcsph",
                         base: int = 20_000) -> dict:
     """Peak resident bytes per particle: the peak RSS of a fresh process stepping ``particles``
     less that of one stepping ``base`` (interpreter, libraries and compiled code cancel),
-    over the difference in particle count. Linux ``VmHWM`` (``ru_maxrss`` would carry a large
+    over the difference in particle count, with the preset's own settings (wcsph: its kept
+    lists, 809 against 493 bytes without at 1M). Linux ``VmHWM`` (``ru_maxrss`` would carry a large
     parent's peak into its children). A first run fills the Numba
     cache, so no compilation (whose peak outgrows 100k particles' data) is counted."""
     _subprocess(_MEMORY % (base, preset))  # fills the Numba cache: no compiler peak below
