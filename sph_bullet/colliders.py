@@ -336,7 +336,9 @@ class ColliderSet:
         far = band + 0.5 * math.sqrt(3.0) * c.cell
         far = far if far <= c.band * (1.0 - 1e-6) else FAR
         c.flags = np.empty(c.dist.shape, np.uint8)
-        cell_flags(c.dist, c.sdist, c.normal, c.cell, band + c.cell, far, c.flags)
+        # the general lookup's answer beyond the band (margin: it reads float32 nodes)
+        beyond = band + 1e-5 * c.cell
+        cell_flags(c.dist, c.sdist, c.normal, c.cell, band + c.cell, far, beyond, c.flags)
         c.dist = c.dist.astype(np.float32)
         c.sdist = c.sdist.astype(np.float32)
         c.normal = c.normal.astype(np.float32)

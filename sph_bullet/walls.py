@@ -203,13 +203,21 @@ CELL_FAR = 2  # every point of the cell is beyond the lookup's band
 
 
 @njit(parallel=True, cache=True)
-def cell_flags(dist, sdist, normal, cell, band, far, out):
+def cell_flags(dist, sdist, normal, cell, band, far, beyond, out):
     """What the lookup needs in the cell with lower corner (i, j, k), into ``out`` (uint8):
 
     - ``CELL_FAR`` where its 8 corners read at least ``far`` (the caller passes the lookup's
       band plus half a cell diagonal; values at the grid's clamp are lower bounds): the
       distance is 1-Lipschitz, so the whole cell is beyond the band, as most of a tank's water
-      is (peer dam break: 69% of the particles); the lookup is then one byte;
+      is (peer dam break: 69% of the particles); the lookup is then one byte. Also where the
+      general lookup below would answer beyond the band at every point of the cell: its
+      distance is at least the smaller of its 8 tangent planes' minimum and its corners'
+      minimum (the convex case takes the larger plane or the trilinear value), each plane is
+      linear, so its minimum over the cell is at a corner; where all that is at least
+      ``beyond`` (the lookup's band, a hair over) the answer is known. These are the cells
+      just past the band whose 64-node stencil reaches the grid's clamp, so they are not
+      ``CELL_PLANAR``: on the peer dam break 12,494 of the 21,347 particles in general cells,
+      which the lookup worked through to answer "beyond";
     - ``CELL_PLANAR`` where the 64 nodes of its tricubic stencil (i-1..i+2 per axis, inside
       the grid) share one tangent plane (normals to 1e-6, distances on the plane to 1e-9
       cell) and carry ``sdist == dist``: both the tricubic ``ds`` and the smallest tangent
@@ -232,6 +240,20 @@ def cell_flags(dist, sdist, normal, cell, band, far, out):
                         for e in range(2):
                             m8 = min(m8, dist[i + a, j + b, k + e])
                 if m8 >= far:
+                    out[i, j, k] = CELL_FAR
+                    continue
+                lb = m8
+                for q in range(8):  # corner q's tangent plane at the cell's corner r
+                    qa = q & 1
+                    qb = (q >> 1) & 1
+                    qe = (q >> 2) & 1
+                    dq = dist[i + qa, j + qb, k + qe]
+                    for r in range(8):
+                        pq = dq + cell * (normal[i + qa, j + qb, k + qe, 0] * ((r & 1) - qa)
+                                          + normal[i + qa, j + qb, k + qe, 1] * (((r >> 1) & 1) - qb)
+                                          + normal[i + qa, j + qb, k + qe, 2] * (((r >> 2) & 1) - qe))
+                        lb = min(lb, pq)
+                if lb >= beyond:
                     out[i, j, k] = CELL_FAR
                     continue
                 if (d0 >= band or sdist[i, j, k] != d0 or i < 1 or j < 1 or k < 1

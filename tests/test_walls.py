@@ -194,3 +194,37 @@ def test_cell_flags_shortcuts_give_the_general_lookup(urdf):
             assert np.abs(a[0][near] - b[0][near]).max() < 1e-4
     finally:
         pb.disconnect(client)
+
+
+def test_cells_the_general_lookup_answers_beyond_the_band_are_far():
+    """A cell just past the band whose stencil reaches the grid's clamp is not planar; where
+    its tangent planes' and corners' minimum over the cell is past the band it is flagged far,
+    and the general lookup answers "beyond the band" at every point of it."""
+    import pybullet as pb
+
+    from sph_bullet.colliders import ColliderSet
+    from sph_bullet.walls import CELL_FAR, CELL_NEAR, WallData, cell_flags
+    client = pb.connect(pb.DIRECT)
+    try:
+        sp = 0.02
+        cs = ColliderSet(client, sp / 2, 2 * sp, contact=sp / 4)
+        c = cs.load("urdf/box_tank.urdf", scale=0.5)
+        band = min(c.band, cs.support)
+        far = band + 0.5 * np.sqrt(3.0) * c.cell
+        without = np.empty_like(c.flags)
+        cell_flags(c.dist, c.sdist, c.normal, c.cell, band + c.cell, far, np.inf, without)
+        added = (c.flags == CELL_FAR) & (without != CELL_FAR)
+        assert added.sum() > 100
+        cells = np.argwhere(added)
+        rng = np.random.default_rng(5)
+        pick = cells[rng.integers(0, len(cells), 5000)]
+        local = c.origin + (pick + rng.uniform(0.0, 1.0, size=pick.shape)) * c.cell
+        x = c.pos + local @ c.rot.T
+        flags = c.flags
+        slow = WallData(1, len(x))
+        c.flags = np.full_like(flags, CELL_NEAR)
+        cs.query(x, slow)
+        c.flags = flags
+        assert (slow.d[0] >= 1e29).all() and (slow.ds[0] >= 1e29).all()
+    finally:
+        pb.disconnect(client)
