@@ -656,6 +656,11 @@ class NeighborOverflow(RuntimeError):
     pass
 
 
+def _reuse(old, like):
+    """``old`` where it has ``like``'s shape, else a new array like it."""
+    return old if old is not None and old.shape == like.shape else np.empty_like(like)
+
+
 class HashGrid:
     """The spatial hash and neighbour lists with their buffers (reused from step to step).
 
@@ -710,7 +715,7 @@ class HashGrid:
         self._foreign = np.zeros((0, 0, 2), np.int32)
         self._n_foreign = np.zeros(0, np.int64)
         self.overflow = np.zeros(2, np.int64)
-        self._kept = None  # (nbr, cnt, one) as built, when ``cut`` < h
+        self._kept = None  # the lists as built, (nbr, cnt, one) or (nbr, cnt), when ``cut`` < h
 
     def spatial_order(self, x):
         """Order that puts particles into cell order (x fastest), for the reorder; the hash
@@ -745,31 +750,27 @@ class HashGrid:
         """
         self._build(x, dense, half)
         if self.cut < self.h:
-            built = (self.hnbr, self.hcnt, self.hone) if self.half else (self.nbr, self.cnt, None)
-            spare = self._kept if self._kept is not None else (None, None, None)
+            built = (self.hnbr, self.hcnt, self.hone) if self.half else (self.nbr, self.cnt)
+            spare = self._kept or ()
             self._kept = built
-            # the refined lists go into the spare arrays (the last build's), same shapes
-            nbr = spare[0] if spare[0] is not None and spare[0].shape == built[0].shape \
-                else np.empty_like(built[0])
-            cnt = spare[1] if spare[1] is not None and spare[1].shape == built[1].shape \
-                else np.empty_like(built[1])
+            # the refined lists go into the last build's arrays where they have the shapes
+            out = [_reuse(spare[k] if k < len(spare) else None, b) for k, b in enumerate(built)]
             if self.half:
-                one = spare[2] if spare[2] is not None and spare[2].shape == built[2].shape \
-                    else np.empty_like(built[2])
-                self.hnbr, self.hcnt, self.hone = nbr, cnt, one
+                self.hnbr, self.hcnt, self.hone = out
             else:
-                self.nbr, self.cnt = nbr, cnt
+                self.nbr, self.cnt = out
                 self.deg = self.cnt
             self.refine(x)
 
     def refine(self, x):
         """The kept lists' pairs within ``cut`` at ``x`` into the lists the passes read
         (``cut`` < h only)."""
-        knbr, kcnt, kone = self._kept
         if self.half:
+            knbr, kcnt, kone = self._kept
             refine_half_lists(x, self.cut, self.rows, knbr, kcnt, kone, self.hnbr, self.hcnt,
                               self.hone, self._incoming, self.deg)
         else:
+            knbr, kcnt = self._kept
             refine_lists(x, self.cut, knbr, kcnt, self.nbr, self.cnt)
 
     def _build(self, x, dense: bool = False, half: bool = False):

@@ -192,13 +192,7 @@ class FluidSolver:
             if self.reorder_particles:
                 self.reorder(self.grid.spatial_order(s.x))
             self._build(s.x, want)
-            self.builds += 1
-            self._built_for = want
             self._stale = False
-            if self.skin > 0.0:
-                if self._x_built.shape != s.x.shape:
-                    self._x_built = np.empty_like(s.x)
-                self._x_built[:] = s.x
         self._fresh = True
 
     def lists_hold(self) -> bool:
@@ -227,14 +221,9 @@ class FluidSolver:
         self._built_for = None
         if x_built is None or self.skin <= 0.0 or x_built.shape != self.state.x.shape:
             return
-        kind = self._list_kind()
         with self.timer("neighbors"):
             self.grid.spatial_order(x_built)  # the cells of x_built (the order is theirs)
-            self._build(x_built, kind)
-        if self._x_built.shape != x_built.shape:
-            self._x_built = np.empty_like(x_built)
-        self._x_built[:] = x_built
-        self._built_for = kind
+            self._build(x_built, self._list_kind())
         self._stale = True
 
     def _list_kind(self) -> tuple:
@@ -243,8 +232,16 @@ class FluidSolver:
         return (self.half_pairs and self.half_supported, self.reorder_particles, self.search)
 
     def _build(self, x, kind):
+        """Lists of ``kind`` (``_list_kind``) at ``x``, which a skin remembers (``lists_hold``
+        measures the moves from it)."""
         half, reorder, search = kind
         self.grid.build(x, dense=reorder and search == "cells", half=half)
+        self.builds += 1
+        self._built_for = kind
+        if self.skin > 0.0:
+            if self._x_built.shape != x.shape:
+                self._x_built = np.empty_like(x)
+            self._x_built[:] = x
 
     def current_neighbors(self):
         """``neighbors`` unless they were built since the last step (by ``plan``). Whoever

@@ -244,14 +244,10 @@ def cell_flags(dist, sdist, normal, cell, band, far, beyond, out):
                     continue
                 lb = m8
                 for q in range(8):  # corner q's tangent plane at the cell's corner r
-                    qa = q & 1
-                    qb = (q >> 1) & 1
-                    qe = (q >> 2) & 1
-                    dq = dist[i + qa, j + qb, k + qe]
                     for r in range(8):
-                        pq = dq + cell * (normal[i + qa, j + qb, k + qe, 0] * ((r & 1) - qa)
-                                          + normal[i + qa, j + qb, k + qe, 1] * (((r >> 1) & 1) - qb)
-                                          + normal[i + qa, j + qb, k + qe, 2] * (((r >> 2) & 1) - qe))
+                        pq = _node_plane(dist, normal, i, j, k, float(r & 1),
+                                         float((r >> 1) & 1), float((r >> 2) & 1), cell,
+                                         q & 1, (q >> 1) & 1, (q >> 2) & 1)[4]
                         lb = min(lb, pq)
                 if lb >= beyond:
                     out[i, j, k] = CELL_FAR
