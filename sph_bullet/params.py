@@ -37,6 +37,17 @@ def suggest(key: str, valid) -> str:
     return f" (did you mean '{m[0]}'?)" if m else ""
 
 
+# Every value a preset does not set (``_PRESET_DEFAULTS``) takes its default here.
+_COMMON_DEFAULTS = dict(
+    spacing=0.02, smoothing_length=0.0, kernel="cubic", rest_density=1000.0, gas_constant=30.0,
+    sound_speed=0.0, gamma=7.0, viscosity=1.0e-3, viscosity_model="artificial", alpha=0.1,
+    surface_tension=0.0, surface_threshold=7.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
+    dt_max=0.0, max_neighbors=0, neighbor_skin=0.0, neighbor_search="cells",
+    density_tolerance=0.001, divergence_tolerance=0.001, max_iterations=100, warm_start=False,
+    clamp_negative_pressure=True, wall_pressure="hydrostatic", contact_distance=1.0, height=1.0,
+    gravity=9.81,
+)
+
 _PRESET_DEFAULTS = {
     "seed": dict(
         kernel="poly6", neighbor_search="hash", rest_density=997.0, gas_constant=30.0, viscosity=0.8e-3,
@@ -59,6 +70,10 @@ _PRESET_DEFAULTS = {
 @dataclass(frozen=True)
 class FluidParams:
     """Constant parameters of the fluid. SI units throughout.
+
+    Every value left out (None) takes the preset's default (``FluidParams.defaults``), so
+    ``FluidParams(preset="dfsph", spacing=0.01)`` equals
+    ``FluidParams.from_preset("dfsph", spacing=0.01)`` and a scene's ``[fluid]`` table.
 
     spacing            initial particle spacing s, m (particle radius = s/2)
     smoothing_length   kernel support radius h, m (0: derived, 2 s, or 3 s for Wendland)
@@ -134,35 +149,35 @@ class FluidParams:
     """
 
     preset: str = "wcsph"
-    spacing: float = 0.02
-    smoothing_length: float = 0.0
-    kernel: str = "cubic"
-    rest_density: float = 1000.0
-    gas_constant: float = 30.0
-    sound_speed: float = 0.0
-    gamma: float = 7.0
-    viscosity: float = 1.0e-3
-    viscosity_model: str = "artificial"
-    alpha: float = 0.1
-    surface_tension: float = 0.0
-    surface_threshold: float = 7.0
-    xsph: float = 0.0
-    integrator: str = "leapfrog"
-    dt: float = 0.0
-    cfl: float = 0.2
-    dt_max: float = 0.0
-    max_neighbors: int = 0
-    neighbor_skin: float = 0.0
-    neighbor_search: str = "cells"
-    density_tolerance: float = 0.001
-    divergence_tolerance: float = 0.001
-    max_iterations: int = 100
-    warm_start: bool = False
-    clamp_negative_pressure: bool = True
-    wall_pressure: str = "hydrostatic"
-    contact_distance: float = 1.0
-    height: float = 1.0
-    gravity: float = 9.81
+    spacing: float = None
+    smoothing_length: float = None
+    kernel: str = None
+    rest_density: float = None
+    gas_constant: float = None
+    sound_speed: float = None
+    gamma: float = None
+    viscosity: float = None
+    viscosity_model: str = None
+    alpha: float = None
+    surface_tension: float = None
+    surface_threshold: float = None
+    xsph: float = None
+    integrator: str = None
+    dt: float = None
+    cfl: float = None
+    dt_max: float = None
+    max_neighbors: int = None
+    neighbor_skin: float = None
+    neighbor_search: str = None
+    density_tolerance: float = None
+    divergence_tolerance: float = None
+    max_iterations: int = None
+    warm_start: bool = None
+    clamp_negative_pressure: bool = None
+    wall_pressure: str = None
+    contact_distance: float = None
+    height: float = None
+    gravity: float = None
     # derived (not settable)
     h: float = field(default=0.0, init=False)
     radius: float = field(default=0.0, init=False)
@@ -177,6 +192,9 @@ class FluidParams:
         if self.preset not in PRESETS:
             bad("preset", f"unknown preset {self.preset!r}{suggest(str(self.preset), PRESETS)}; "
                 f"choose one of {', '.join(PRESETS)}")
+        for key, value in self.defaults(self.preset).items():
+            if getattr(self, key) is None:
+                object.__setattr__(self, key, value)
         for key in ("spacing", "rest_density"):
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -255,14 +273,20 @@ class FluidParams:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
     @classmethod
+    def defaults(cls, preset: str = "wcsph") -> dict:
+        """The values a preset gives every settable key (``preset`` aside)."""
+        values = dict(_COMMON_DEFAULTS)
+        values.update(_PRESET_DEFAULTS[preset])
+        return values
+
+    @classmethod
     def from_preset(cls, preset: str = "wcsph", **overrides) -> "FluidParams":
-        """Preset defaults, then ``overrides`` (unknown keys are an error naming the closest key)."""
+        """Preset defaults, then ``overrides`` (unknown keys are an error naming the closest key);
+        the same as ``FluidParams(preset=preset, **overrides)`` with that check first."""
         if preset not in PRESETS:
             raise ConfigError(f"fluid.preset: unknown preset {preset!r}{suggest(str(preset), PRESETS)}")
         valid = cls.settable()
         for key in overrides:
             if key not in valid or key == "preset":
                 raise ConfigError(f"fluid.{key}: unknown key{suggest(key, valid)}")
-        values = dict(_PRESET_DEFAULTS[preset])
-        values.update(overrides)
-        return cls(preset=preset, **values)
+        return cls(preset=preset, **overrides)

@@ -53,6 +53,21 @@ def test_pairwise_forces_conserve_momentum(preset, visc):
     assert np.all(np.abs(total) <= 1e-10 * scale)
 
 
+@pytest.mark.parametrize("preset", ["seed", "wcsph", "dfsph"])
+def test_direct_params_take_the_preset_defaults(preset):
+    """``FluidParams(preset=...)`` equals ``from_preset``: every key left out takes the
+    preset's value (before, the direct constructor kept the wcsph-like field defaults, e.g.
+    contact_distance 1.0 where wcsph and dfsph use 0.5, and failed outright for seed)."""
+    assert FluidParams(preset=preset) == FluidParams.from_preset(preset)
+    assert (FluidParams(preset=preset, spacing=0.01, alpha=0.3)
+            == FluidParams.from_preset(preset, spacing=0.01, alpha=0.3))
+    for key, value in FluidParams.defaults(preset).items():
+        assert getattr(FluidParams(preset=preset), key) == value, key
+    assert FluidParams(preset=preset, **{"contact_distance": None}).contact_distance == (
+        FluidParams.defaults(preset)["contact_distance"])
+    assert FluidParams().preset == "wcsph" and FluidParams().neighbor_skin == 0.1
+
+
 @pytest.mark.parametrize("integrator", ["leapfrog", "euler"])
 def test_isolated_particle_free_fall(integrator):
     P = FluidParams.from_preset("wcsph", spacing=S, integrator=integrator, dt=1e-3)

@@ -40,7 +40,8 @@ def test_skin_is_validated_and_widens_the_derived_capacity():
     for bad in (-0.1, 1.5, "0.1", True):
         with pytest.raises(ConfigError, match="fluid.neighbor_skin"):
             FluidParams(neighbor_skin=bad)
-    assert FluidParams(neighbor_skin=0.1).capacity > FluidParams().capacity
+    assert (FluidParams(neighbor_skin=0.1).capacity
+            > FluidParams(neighbor_skin=0.0).capacity)
     assert FluidParams(neighbor_skin=0.1, max_neighbors=64).capacity == 64
 
 
