@@ -20,9 +20,13 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import warnings
 from dataclasses import dataclass, field
 
 PRESETS = ("seed", "wcsph", "dfsph")
+# the smallest artificial viscosity that keeps water at rest at rest (FluidParams.alpha): below it
+# FluidParams warns
+MIN_ALPHA = 0.05
 INTEGRATORS = ("euler", "leapfrog")
 KERNELS = ("poly6", "cubic", "wendland")
 VISCOSITY_MODELS = ("kelager", "artificial", "laminar")
@@ -98,7 +102,8 @@ class FluidParams:
                        energy through the wall's share of the density), and does net work as the
                        pressure fluctuates; with 1 p_i the growth stops at 85 mm/s, but the walls
                        then carry half the pressure (not done: issue 8). alpha 0.05: wcsph 30
-                       mm/s, dfsph 10 mm/s after 2 s
+                       mm/s, dfsph 10 mm/s after 2 s. Below 0.05, or without the artificial model,
+                       wcsph and dfsph warn (``MIN_ALPHA``)
     surface_tension    sigma, N/m (0 switches it off at no cost)
     surface_threshold  colour-field gradient threshold l, 1/m
     xsph               XSPH epsilon (0 switches it off at no cost)
@@ -255,6 +260,16 @@ class FluidParams:
         c0 = self.sound_speed or 10.0 * v_fall
         stiffness = (self.gas_constant if self.preset == "seed"
                      else self.rest_density * c0 * c0 / self.gamma)
+        if self.preset != "seed" and not (self.viscosity_model == "artificial"
+                                          and self.alpha >= MIN_ALPHA):
+            what = (f"alpha = {self.alpha:g}" if self.viscosity_model == "artificial"
+                    else f"viscosity_model = {self.viscosity_model!r} (no artificial viscosity)")
+            grows = "1.1 m/s" if self.preset == "wcsph" else "0.2 m/s"
+            warnings.warn(f"fluid.{what.split(' ')[0]}: with {what}, {self.preset} water at rest "
+                          f"under gravity does not stay at rest (its pressure noise grows: rms "
+                          f"speed {grows} after 0.6 s in a tank at alpha 0); keep the artificial "
+                          f"model with alpha >= {MIN_ALPHA} (FluidParams.alpha)", RuntimeWarning,
+                          stacklevel=3)
         reach = (1.0 + self.neighbor_skin) * h
         capacity = self.max_neighbors or int(2.0 * 4.0 / 3.0 * math.pi * (reach / self.spacing) ** 3) + 8
         object.__setattr__(self, "capacity", capacity)

@@ -68,6 +68,23 @@ def test_direct_params_take_the_preset_defaults(preset):
     assert FluidParams().preset == "wcsph" and FluidParams().neighbor_skin == 0.1
 
 
+@pytest.mark.parametrize("kw", [{"alpha": 0.0}, {"alpha": 0.04},
+                                {"viscosity_model": "laminar", "viscosity": 0.05}])
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
+def test_too_little_artificial_viscosity_warns(preset, kw):
+    """Water at rest boils below alpha 0.05 (FluidParams.alpha): the user is told, once per
+    parameter set, naming the key; the presets' own values and the seed stay silent."""
+    key = next(iter(kw))
+    with pytest.warns(RuntimeWarning, match=f"fluid.{key}: .*alpha >= 0.05"):
+        FluidParams.from_preset(preset, **kw)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FluidParams.from_preset(preset)
+        FluidParams.from_preset(preset, alpha=0.05)
+        FluidParams.from_preset("seed")
+
+
 @pytest.mark.parametrize("integrator", ["leapfrog", "euler"])
 def test_isolated_particle_free_fall(integrator):
     P = FluidParams.from_preset("wcsph", spacing=S, integrator=integrator, dt=1e-3)
