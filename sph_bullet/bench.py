@@ -2,7 +2,8 @@
 
 - throughput per preset, particle count (10k, 100k, 1M) and thread count (1 and all):
   particle-steps and neighbour pairs per second, microseconds per particle-step per phase;
-  medians of repeated runs with the first (compiling) step apart (``measure``);
+  medians of repeated runs with the first (compiling) step apart (``measure``); the lists
+  rebuilt every step, and wcsph at 100k once more with its kept lists (``kept_lists``);
 - compile time in fresh processes, cold (empty Numba cache) and cached (``compile_times``);
 - scaling: time per step against particle count, the fitted exponent (``scaling``);
 - collisions: a collider scene in cached and direct mode, the collision share of the step
@@ -202,11 +203,24 @@ def run_bench(quick=False, echo=True):
                           f"particle-steps/s  {r['us_per_particle_step']:.3f} us/particle-step "
                           f"{r['pairs_per_s'] / 1e6:7.1f} M pairs/s  "
                           + " ".join(f"{k}={v:.3f}" for k, v in r["phases"].items()))
+    # wcsph with its own kept lists (fluid.neighbor_skin 0.1): the cases above rebuild every
+    # step; the falling block moves as one, so this is the figure of calm water
+    kept = measure(sizes[1], "wcsph", threads[-1], steps=20, repeats=3 if not quick else 2,
+                   skin=None)
+    kept["name"] += "-kept"
+    out_kept = dict(kept, speed_vs_rebuilt=kept["particle_steps_per_s"] / next(
+        c["particle_steps_per_s"] for c in cases if c["preset"] == "wcsph"
+        and c["particles"] == kept["particles"] and c["threads"] == threads[-1]))
+    if echo:
+        print(f"{kept['name']:<22} {kept['particle_steps_per_s'] / 1e6:6.2f} M "
+              f"particle-steps/s with its kept lists (skin {kept['neighbor_skin']:g}, built at "
+              f"{kept['builds_per_step']:.0%} of the steps), x{out_kept['speed_vs_rebuilt']:.2f} "
+              f"the lists rebuilt every step")
     base = next((c for c in cases if c["preset"] == "wcsph" and c["threads"] == 1), None)
     if base:
         for c in cases:
             c["speed_vs_wcsph_1_thread"] = c["particle_steps_per_s"] / base["particle_steps_per_s"]
-    out = {"quick": quick, "cases": cases}
+    out = {"quick": quick, "cases": cases, "kept_lists": out_kept}
     out["scaling"] = [scaling(cases, p) for p in ("seed", "wcsph", "dfsph")]
     if echo:
         for s in out["scaling"]:

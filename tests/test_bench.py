@@ -99,6 +99,9 @@ def test_bench_quick_cli_prints_every_section_as_json(capsys):
                                                                    ("dfsph", 1)}
     assert all(c["particle_steps_per_s"] > 0 and c["pairs_per_particle"] > 10
                for c in out["cases"])
+    kept = out["kept_lists"]
+    assert kept["preset"] == "wcsph" and kept["neighbor_skin"] == 0.1
+    assert 0.0 < kept["builds_per_step"] < 0.5 and kept["speed_vs_rebuilt"] > 0
     assert [s["preset"] for s in out["scaling"]] == ["seed", "wcsph", "dfsph"]
     assert all(s["exponent"] is not None for s in out["scaling"])
     assert {r["scene"] for r in out["collisions"]} == {"pool", "obstacles"}
