@@ -2,7 +2,8 @@
 cube of water in a 4 x 1.5 x 3 m tank, spacing 0.02 m, 1 simulated second) per preset.
 
     python benchmarks/peer_dam_break.py [--presets dfsph,wcsph,seed] [--duration S]
-                                        [--full-lists] [--skin S] [--json]
+                                        [--full-lists] [--skin S] [--set KEY=VALUE]
+                                        [--json]
 
 Reports wall time per simulated second, steps, mean time step, microseconds per
 particle-step and the mean density error over the run (compression only, as SPlisHSPlasH
@@ -10,7 +11,9 @@ reports it). The reference (issue 6, measured on the same 2 cores): SPlisHSPlasH
 about 156 s per simulated second with DFSPH and 396 s with WCSPH (dt 4e-4 s). The issue gave
 DFSPH's average step as 2e-3 s; SPlisHSPlasH 2.19.0 run here (``splishsplash_peer.py``) takes
 739-741 steps, mean dt 1.35e-3 s, 146.6-170.8 s.
-``--skin S`` keeps the neighbour lists with a Verlet skin of S h (``fluid.neighbor_skin``).
+``--skin S`` keeps the neighbour lists with a Verlet skin of S h (``fluid.neighbor_skin``);
+``--set KEY=VALUE`` (repeatable) sets any other ``[fluid]`` key, e.g.
+``--set min_density_iterations=1``.
 The compile is done beforehand on a short run and not counted. ``density_tolerance`` is the
 scene's (0.05 %) for dfsph; the other presets drop it.
 """
@@ -27,18 +30,21 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from sph_bullet.config import scene_from_dict  # noqa: E402
+from sph_bullet.params import ConfigError  # noqa: E402
 from sph_bullet.simulation import Simulation  # noqa: E402
 
 SCENE = os.path.join(ROOT, "scenes", "peer_dam_break.toml")
 PEER = {"dfsph": 156.0, "wcsph": 396.0}  # SPlisHSPlasH 2.16, s of wall time per simulated s
 
 
-def scene_for(preset: str, spacing: float | None = None, skin: float | None = None):
+def scene_for(preset: str, spacing: float | None = None, skin: float | None = None,
+              **fluid):
     with open(SCENE, "rb") as f:
         data = tomllib.load(f)
     data["fluid"]["preset"] = preset
     if skin is not None:
         data["fluid"]["neighbor_skin"] = skin
+    data["fluid"].update(fluid)
     if preset != "dfsph":
         data["fluid"].pop("density_tolerance", None)
     if spacing:
@@ -47,14 +53,15 @@ def scene_for(preset: str, spacing: float | None = None, skin: float | None = No
 
 
 def run(preset: str, duration: float, spacing: float | None = None, half: bool = True,
-        skin: float | None = None) -> dict:
+        skin: float | None = None, fluid: dict | None = None) -> dict:
     """One run; ``half``: half neighbour lists where the preset has them (False: full lists,
-    the baseline of the same code); ``skin``: ``fluid.neighbor_skin`` (None: the scene's)."""
-    warm = Simulation.from_scene(scene_for(preset, 0.1, skin))
+    the baseline of the same code); ``skin``: ``fluid.neighbor_skin`` (None: the scene's);
+    ``fluid``: other ``[fluid]`` keys."""
+    warm = Simulation.from_scene(scene_for(preset, 0.1, skin, **(fluid or {})))
     warm.fluid.half_pairs = half
     warm.step()
     warm.close()
-    sim = Simulation.from_scene(scene_for(preset, spacing, skin))
+    sim = Simulation.from_scene(scene_for(preset, spacing, skin, **(fluid or {})))
     sim.fluid.half_pairs = half
     errs, iters = [], [0, 0]
     solver = sim.fluid.pressure
@@ -73,7 +80,7 @@ def run(preset: str, duration: float, spacing: float | None = None, half: bool =
            "mean_density_error": sum(errs) / len(errs), "escaped": sim.escaped,
            "density_iterations_per_step": iters[0] / len(errs),
            "divergence_iterations_per_step": iters[1] / len(errs),
-           "neighbor_skin": sim.params.neighbor_skin,
+           "neighbor_skin": sim.params.neighbor_skin, "fluid_overrides": dict(fluid or {}),
            "builds_per_step": sim.fluid.builds / max(sim.fluid.builds + sim.fluid.kept, 1),
            "phases_s": {k: round(v, 2) for k, v in sim.timer.seconds.items()}}
     if preset in PEER:
@@ -92,11 +99,26 @@ def main(argv=None):
                     help="full neighbour lists instead of half lists (the baseline)")
     ap.add_argument("--skin", type=float, default=None,
                     help="fluid.neighbor_skin (kept neighbour lists; default: the scene's)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a [fluid] key of the scene, its value in TOML (repeatable)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    fluid = {}
+    for item in a.set:
+        key, sep, value = item.partition("=")
+        try:
+            fluid[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            ap.error(f"--set {item!r}: give KEY=VALUE with a TOML value")
+        if not sep:
+            ap.error(f"--set {item!r}: give KEY=VALUE")
     rows = []
     for preset in a.presets.split(","):
-        r = run(preset.strip(), a.duration, a.spacing, half=not a.full_lists, skin=a.skin)
+        try:
+            r = run(preset.strip(), a.duration, a.spacing, half=not a.full_lists, skin=a.skin,
+                    fluid=fluid)
+        except ConfigError as e:
+            ap.error(str(e))
         rows.append(r)
         print(f"{r['preset']:<6} {r['particles']} particles: {r['wall_per_sim_second']:.1f} s "
               f"wall per simulated s, {r['steps']} steps (mean dt {r['mean_dt']:.2e} s), "

@@ -74,6 +74,7 @@ WARM_START = 0.8
 # particle faster) and 469 particles out of the tank against 132-159.
 MIN_DIVERGENCE_ITERATIONS = 1
 
+
 # PAIR_CACHE: the dtype of the per-pair ``V W'(r)/r`` that ``dfsph_begin`` stores for the
 # solves' stiffness and apply passes (positions are fixed until the drift, so it holds for the
 # whole step). Reading it instead of evaluating the kernel saves each pass its square root,
@@ -650,21 +651,22 @@ class DFSPHSolver:
         return it, fresh
 
     def _density_solve(self, f, dt) -> int:
-        """Iterate the density solve on v* (at least two iterations, as SPlisHSPlasH). When
-        the check before the second iteration already meets the tolerance, the second (done
-        for the minimum only) ends the solve without a check of its own: one pass over the
-        pairs less per step (peer dam break: 2.07 iterations per step either way, mean density
-        error 0.017% either way)."""
+        """Iterate the density solve on v* (at least ``fluid.min_density_iterations``, two as
+        SPlisHSPlasH). When the check before the last iteration of the minimum already meets
+        the tolerance, that iteration (done for the minimum only) ends the solve without a
+        check of its own: one pass over the pairs less per step (peer dam break: 2.07
+        iterations per step either way, mean density error 0.017% either way)."""
         P = self.params
         it = 0
         while True:
             err = self._stiffness(f, dt, True)
             self.last_density_error = err
-            if (err <= P.density_tolerance and it >= 2) or it >= P.max_iterations:
+            least = P.min_density_iterations
+            if (err <= P.density_tolerance and it >= least) or it >= P.max_iterations:
                 return it
             self._apply(f, dt)
             it += 1
-            if it == 2 and err <= P.density_tolerance:
+            if it == least and err <= P.density_tolerance:
                 return it
 
     def advance(self, f, dt: float):

@@ -47,7 +47,8 @@ _COMMON_DEFAULTS = dict(
     sound_speed=0.0, gamma=7.0, viscosity=1.0e-3, viscosity_model="artificial", alpha=0.1,
     surface_tension=0.0, surface_threshold=7.0, xsph=0.0, integrator="leapfrog", dt=0.0, cfl=0.2,
     dt_max=0.0, max_neighbors=0, neighbor_skin=0.0, neighbor_search="cells",
-    density_tolerance=0.001, divergence_tolerance=0.001, max_iterations=100, warm_start=False,
+    density_tolerance=0.001, divergence_tolerance=0.001, max_iterations=100,
+    min_density_iterations=2, warm_start=False,
     clamp_negative_pressure=True, wall_pressure="hydrostatic", contact_distance=1.0, height=1.0,
     gravity=9.81,
 )
@@ -134,6 +135,9 @@ class FluidParams:
                        the relative compression the remaining divergence would cause over one
                        step (SPlisHSPlasH's maxErrorV; 0.001 = 0.1%)
     max_iterations     DFSPH iteration cap per solve
+    min_density_iterations DFSPH: the density solve makes at least this many iterations, then
+                       goes on while the mean compression is over ``density_tolerance``; 2 as
+                       Bender & Koschier 2015 and SPlisHSPlasH, 0-``max_iterations`` allowed
     warm_start         DFSPH: the density solve starts from the last step's pressure (dfsph: on;
                        measured 2026-12-13: hydrostatic bottom pressure -0.75% against -1.5%
                        cold, dam-break front 0.044 against 0.039, water at rest 5-7 mm/s rms;
@@ -177,6 +181,7 @@ class FluidParams:
     density_tolerance: float = None
     divergence_tolerance: float = None
     max_iterations: int = None
+    min_density_iterations: int = None
     warm_start: bool = None
     clamp_negative_pressure: bool = None
     wall_pressure: str = None
@@ -249,6 +254,15 @@ class FluidParams:
         if not (isinstance(self.neighbor_skin, (int, float))
                 and not isinstance(self.neighbor_skin, bool) and 0.0 <= self.neighbor_skin <= 1.0):
             bad("neighbor_skin", f"must lie in [0, 1] (a share of h), got {self.neighbor_skin!r}")
+        for key in ("max_iterations", "min_density_iterations"):
+            v = getattr(self, key)
+            if not (isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 10_000):
+                bad(key, f"must be an integer in [0, 10000], got {v!r}")
+        if self.max_iterations < 1:
+            bad("max_iterations", f"must be at least 1, got {self.max_iterations}")
+        if self.min_density_iterations > self.max_iterations:
+            bad("min_density_iterations", f"{self.min_density_iterations} is over "
+                f"max_iterations = {self.max_iterations}")
         if not 0.0 < self.density_tolerance < 0.1:
             bad("density_tolerance", f"must lie in (0, 0.1), got {self.density_tolerance}")
         if not 0.0 < self.divergence_tolerance < 0.1:

@@ -67,6 +67,26 @@ def test_bench_with_a_skin_keeps_the_lists_and_compares_in_one_process():
     assert len(out["us_none"]) == len(out["us_skin"]) == 2 and len(out["ratios"]) == 2
 
 
+
+def test_peer_benchmark_sets_fluid_keys_and_refuses_unknown_ones(capsys):
+    """``benchmarks/peer_dam_break.py --set KEY=VALUE`` (a coarse, short run): the key reaches
+    the solver (one density iteration a step at the minimum 1, where the default makes 2);
+    an unknown key is a usage error naming it."""
+    import json
+    import sys
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import peer_dam_break
+    args = ["--presets", "dfsph", "--duration", "0.02", "--spacing", "0.05", "--json"]
+    runs = {}
+    for least in (1, 2):
+        peer_dam_break.main(args + ["--set", f"min_density_iterations={least}"])
+        runs[least] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["runs"][0]
+    assert runs[1]["fluid_overrides"] == {"min_density_iterations": 1}
+    assert 1.0 <= runs[1]["density_iterations_per_step"] < runs[2]["density_iterations_per_step"]
+    with pytest.raises(SystemExit) as e:
+        peer_dam_break.main(args + ["--set", "min_density_iteration=1"])
+    assert e.value.code == 2 and "fluid.min_density_iteration" in capsys.readouterr().err
+
 def test_collisions_cached_mode_queries_pybullet_less():
     rows = bench.collisions(os.path.join(ROOT, "scenes", "obstacles.toml"), steps=2)
     by = {r["mode"]: r for r in rows}

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
+from sph_bullet.params import ConfigError
 from sph_bullet.density import DENSITY_KERNEL, summation_density
 from sph_bullet.forces import VISC_MODEL, seed_forces, wcsph_forces
 from sph_bullet.kernels import KERNEL_NAMES
@@ -253,6 +254,37 @@ def test_dfsph_divergence_solve_makes_its_minimum_then_iterates_while_over_toler
     assert divergence_iterations(0.0) == 0
     sim.close()
 
+
+@pytest.mark.parametrize("least", [0, 1, 2, 3])
+def test_dfsph_density_solve_makes_its_minimum_then_iterates_while_over_tolerance(least):
+    """``fluid.min_density_iterations``: exactly the minimum where the tolerance (0.1%) is met
+    from the start (the tank after five steps: 0.07% measured), more where the water is
+    compressed (positions drawn 2% towards their centre: 3 iterations measured for minima 0-2),
+    and then the last check meets the tolerance. Each case from the same velocities (zero),
+    walls queried and lists built at its positions."""
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(min_density_iterations=least)
+    x0, dt = s.x.copy(), 1e-3
+
+    def density_iterations(x):
+        s.x[:] = x
+        s.v[:] = 0.0
+        sim.colliders.query(s.x, sim.walls)
+        f.neighbors()
+        f.step(dt)
+        return f.pressure.iterations_density, f.pressure.last_density_error
+
+    assert density_iterations(x0)[0] == least
+    it, err = density_iterations(x0.mean(axis=0) + 0.98 * (x0 - x0.mean(axis=0)))
+    assert it >= max(least, 1)
+    assert it > least or least == 3
+    if it > least:
+        assert err <= P.density_tolerance
+    sim.close()
+    with pytest.raises(ConfigError, match="fluid.min_density_iterations"):
+        FluidParams.from_preset("dfsph", min_density_iterations=5, max_iterations=4)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="fluid.min_density_iterations"):
+            FluidParams.from_preset("dfsph", min_density_iterations=bad)
 
 def test_dfsph_fused_first_pass_equals_the_separate_sums():
     """dfsph_begin (density, alpha, the pairs' divergence and the warm start's velocity change
