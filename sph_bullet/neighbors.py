@@ -110,6 +110,28 @@ def gather(src, order, dst):
         dst[i] = src[order[i]]
 
 
+@njit(parallel=True, cache=True)
+def permute_rows(arr, order, scratch):
+    """``arr[:] = arr[order]`` for an (n, k) array, through ``scratch`` (n, k): the gather
+    and the copy back both parallel (the copy back in NumPy, one thread, took longer than
+    the gather: 0.20 against 0.16 ms for (125k, 3))."""
+    for i in prange(order.shape[0]):
+        for d in range(arr.shape[1]):
+            scratch[i, d] = arr[order[i], d]
+    for i in prange(order.shape[0]):
+        for d in range(arr.shape[1]):
+            arr[i, d] = scratch[i, d]
+
+
+@njit(parallel=True, cache=True)
+def permute(arr, order, scratch):
+    """``arr[:] = arr[order]`` for an (n,) array, through ``scratch`` (``permute_rows``)."""
+    for i in prange(order.shape[0]):
+        scratch[i] = arr[order[i]]
+    for i in prange(order.shape[0]):
+        arr[i] = scratch[i]
+
+
 @njit(cache=True, inline="always")
 def _scratch(size):
     """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection."""

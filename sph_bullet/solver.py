@@ -31,7 +31,7 @@ from .forces import (VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, 
 from .integrate import (euler_step, fast_free, free_allowance, leapfrog_step, max_norms,
                         split_speeds, stable_dt)
 from .kernels import KERNEL_NAMES, wall_moment_table, wall_tables, wall_viscosity_table
-from .neighbors import HashGrid, gather, gather_rows, max_moved2
+from .neighbors import HashGrid, gather, gather_rows, max_moved2, permute, permute_rows
 from .params import FluidParams
 from .state import FluidState
 from .timers import PhaseTimer
@@ -259,11 +259,9 @@ class FluidSolver:
             setattr(s, name, self._s3)
             self._s3 = arr
         for arr3 in [self.a_prev] + [a for a in self.extra_arrays if a.ndim == 2]:
-            gather_rows(arr3, order, self._s3)
-            arr3[:] = self._s3
+            permute_rows(arr3, order, self._s3)
         for arr in [s.rho, s.p] + [a for a in self.extra_arrays if a.ndim == 1]:
-            gather(arr, order, self._s1)
-            arr[:] = self._s1
+            permute(arr, order, self._s1)
         gather(s.ids, order, self._si)
         s.ids, self._si = self._si, s.ids
         if self.walls.count:

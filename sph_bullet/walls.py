@@ -47,7 +47,7 @@ from numba import njit, prange
 
 from .density import DENSITY_KERNEL, density_w
 from .kernels import wall_table_signed
-from .neighbors import gather, gather_rows
+from .neighbors import permute, permute_rows
 
 FAR = 1.0e30
 
@@ -78,11 +78,9 @@ class WallData:
         """Put every per-particle row into ``order`` (the particles' new order)."""
         for c in range(self.count):
             for arr in (self.d[c], self.ds[c]):
-                gather(arr, order, scratch_d)
-                arr[:] = scratch_d
+                permute(arr, order, scratch_d)
             for arr in (self.n[c], self.g[c], self.v[c]):
-                gather_rows(arr, order, scratch_v3)
-                arr[:] = scratch_v3
+                permute_rows(arr, order, scratch_v3)
 
     def resize(self, n_colliders: int, n_particles: int):
         self.__init__(n_colliders, n_particles)

@@ -176,3 +176,33 @@ def test_water_in_one_corner_of_the_box_is_shared_between_threads():
     first_half = runs[: m // 2].sum()
     assert abs(first_half - x.shape[0] / 2) < 0.1 * x.shape[0]
     assert _sets(g.nbr, g.cnt) == _brute(x, 0.05)
+
+
+def test_solver_reorder_permutes_every_per_particle_array_alike():
+    """``FluidSolver.reorder`` (and ``WallData.reorder``, through ``permute``/``permute_rows``):
+    every per-particle array, the state's, the solver's and each collider's wall answers,
+    becomes ``arr[order]``; no row of one particle lands beside another's."""
+    from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
+    from sph_bullet.walls import WallData
+    P = FluidParams.from_preset("wcsph", spacing=0.02, height=0.2)
+    x = sample_block([0, 0, 0], [0.2, 0.2, 0.2], 0.02)
+    f = FluidSolver(P, FluidState.from_positions(x, P.rest_density * 0.02**3, P.rest_density))
+    s, n = f.state, f.state.n
+    rng = np.random.default_rng(5)
+    f.walls = WallData(2, n)
+    arrays = {"x": s.x, "v": s.v, "a": s.a, "rho": s.rho, "p": s.p, "a_prev": f.a_prev,
+              "d": f.walls.d, "ds": f.walls.ds, "g": f.walls.g, "n": f.walls.n,
+              "wv": f.walls.v}
+    for arr in arrays.values():
+        arr[...] = rng.normal(size=arr.shape)
+    s.ids[:] = rng.permutation(n)
+    before = {k: a.copy() for k, a in arrays.items()}
+    ids = s.ids.copy()
+    order = rng.permutation(n)
+    f.reorder(order)
+    now = {"x": s.x, "v": s.v, "a": s.a, "rho": s.rho, "p": s.p, "a_prev": f.a_prev,
+           "d": f.walls.d, "ds": f.walls.ds, "g": f.walls.g, "n": f.walls.n, "wv": f.walls.v}
+    for k, a in now.items():
+        want = before[k][:, order] if k in ("d", "ds", "g", "n", "wv") else before[k][order]
+        assert np.array_equal(a, want), k
+    assert np.array_equal(s.ids, ids[order])
