@@ -516,6 +516,51 @@ def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam,
                 acc[i, c] = 0.0
 
 
+# The per-particle bookkeeping of a step in parallel passes (they were 16 single-threaded
+# NumPy passes, 2.1 ms of the peer's step); no fastmath, so each gives NumPy's bits.
+@njit(parallel=True, cache=True)
+def warm_stiffness(rho, p, share, rho0, k_warm, k_acc):
+    """The warm start's stiffness from the last step's output pressure,
+    ``k = share rho0 p / max(rho^2, 1e-12)`` (the inverse of ``pressure_output``), into
+    ``k_warm``; ``k_acc`` zeroed."""
+    for i in prange(rho.shape[0]):
+        k_warm[i] = p[i] / max(rho[i] * rho[i], 1e-12) * (share * rho0) if share else 0.0
+        k_acc[i] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def normalised(rho, rho0, rho_n):
+    """rho~ = rho / rho0."""
+    for i in prange(rho.shape[0]):
+        rho_n[i] = rho[i] / rho0
+
+
+@njit(parallel=True, cache=True)
+def accumulate(total, k):
+    """total += k."""
+    for i in prange(k.shape[0]):
+        total[i] += k[i]
+
+
+@njit(parallel=True, cache=True)
+def hand_over(k_acc, warm, k_div):
+    """After the divergence solve: ``k_div = k_acc`` (what it applied), ``k_acc = warm``
+    (the density solve's count starts from the warm start's share)."""
+    for i in prange(k_acc.shape[0]):
+        k_div[i] = k_acc[i]
+        k_acc[i] = warm[i]
+
+
+@njit(parallel=True, cache=True)
+def pressure_output(rho, k_acc, k_div, rho0, p, p_wall):
+    """The pressure the solves applied: ``p = k_acc rho^2 / rho0`` (the density solve's, the
+    output) and ``p_wall = (k_div + k_acc) rho^2 / rho0`` (both, the walls' reaction)."""
+    for i in prange(rho.shape[0]):
+        r2 = rho[i] * rho[i] / rho0
+        p[i] = k_acc[i] * r2
+        p_wall[i] = (k_div[i] + k_acc[i]) * r2
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def kick(v, a, dv, dt):
     """v += dt a + dv."""
@@ -561,7 +606,6 @@ class DFSPHSolver:
             self.p_wall = np.zeros(n)  # pressure of both solves: the walls' reaction
             self.k_warm = np.zeros(n)
             self.div = np.zeros(n)
-            self.rho2 = np.zeros(n)
             self.dv_warm = np.zeros((n, 3))
         nbr = f.grid.hnbr if f.grid.half else f.grid.nbr
         if self.gw_pair.shape != nbr.shape:  # the lists' width can grow
@@ -577,7 +621,7 @@ class DFSPHSolver:
         else:
             dfsph_apply(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.k, f.walls.ds,
                         f.walls.g, f.dphi, dt)
-        self.k_acc += self.k  # what was applied (the last, unapplied k is not counted)
+        accumulate(self.k_acc, self.k)  # what was applied (the last, unapplied k is not counted)
 
     def _stiffness(self, f, dt, density_mode: bool) -> float:
         """One pass over the pairs: the divergence on the current v, ``k``; the mean error."""
@@ -672,19 +716,13 @@ class DFSPHSolver:
     def advance(self, f, dt: float):
         P, s, t = self.params, f.state, f.timer
         self._buffers(f)
-        self.k_acc[:] = 0.0
         kind = KERNEL_NAMES[P.kernel]
         vol = s.mass / P.rest_density
         warm = self.k_warm  # in place, no allocation in the step
-        if P.warm_start and s.steps > 0:
-            # last step's density-solve stiffness, from the state's p and rho (reordered and
-            # checkpointed with the particles): k = p rho0 / rho^2, the inverse of the output
-            np.multiply(s.rho, s.rho, out=warm)
-            np.maximum(warm, 1e-12, out=warm)
-            np.divide(s.p, warm, out=warm)
-            warm *= WARM_START * P.rest_density
-        else:
-            warm[:] = 0.0
+        # last step's density-solve stiffness, from the state's p and rho (reordered and
+        # checkpointed with the particles): k = p rho0 / rho^2, the inverse of the output
+        warm_stiffness(s.rho, s.p, WARM_START if P.warm_start and s.steps > 0 else 0.0,
+                       P.rest_density, warm, self.k_acc)
         with t("density"):
             G = f.grid
             if G.half:
@@ -696,7 +734,7 @@ class DFSPHSolver:
                 dfsph_begin(s.x, s.v, G.nbr, G.cnt, s.mass, vol, P.h, kind, P.rest_density,
                             f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha,
                             self.div, self.dv_warm, self.gw_pair)
-            np.divide(s.rho, P.rest_density, out=self.rho_n)
+            normalised(s.rho, P.rest_density, self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,
                                        f.walls.g, f.walls.v, f.dphi, P.h, dt, False, self.k)
@@ -706,16 +744,12 @@ class DFSPHSolver:
                 self._forces(f)
         with t("integration"):
             kick(s.v, s.a, self.dv_warm, dt)  # v* = v + dt a, and the warm start's share
-        self.k_div[:] = self.k_acc  # the walls' reaction counts both solves
-        self.k_acc[:] = warm  # the output pressure is the density solve's (see below)
+        # the walls' reaction counts both solves; the output pressure is the density solve's
+        hand_over(self.k_acc, warm, self.k_div)
         with t("pressure"):
             self.iterations_density = self._density_solve(f, dt)
         with t("integration"):
             drift(s.x, s.v, dt)
         # the pressure the solves applied, for output and the walls' reaction:
         # k = p rho0 / rho^2 for the symmetric form, so p ~ k_acc rho^2 / rho0 (per step)
-        np.multiply(s.rho, s.rho, out=self.rho2)
-        self.rho2 /= P.rest_density
-        np.multiply(self.k_acc, self.rho2, out=s.p)
-        self.k_div += self.k_acc
-        np.multiply(self.k_div, self.rho2, out=self.p_wall)
+        pressure_output(s.rho, self.k_acc, self.k_div, P.rest_density, s.p, self.p_wall)
