@@ -78,7 +78,9 @@ class FluidParams:
 
     Every value left out (None) takes the preset's default (``FluidParams.defaults``), so
     ``FluidParams(preset="dfsph", spacing=0.01)`` equals
-    ``FluidParams.from_preset("dfsph", spacing=0.01)`` and a scene's ``[fluid]`` table.
+    ``FluidParams.from_preset("dfsph", spacing=0.01)`` and a scene's ``[fluid]`` table
+    (``dataclasses.replace`` keeps every value but those it is given, so it does not change
+    presets: build the new preset's parameters instead).
 
     spacing            initial particle spacing s, m (particle radius = s/2)
     smoothing_length   kernel support radius h, m (0: derived, 2 s, or 3 s for Wendland)
