@@ -39,8 +39,8 @@ import numpy as np
 import pybullet as pb
 
 from .params import ConfigError
-from .walls import (FAR, WallData, _trilinear_grid, broad_phase, lookup_grid, mesh_sides,
-                    cell_flags, sph_distance)
+from .walls import (FAR, WallData, _trilinear_grid, broad_phase, cell_flags, lookup_grid,
+                    mesh_sides, particle_bounds, sph_distance)
 
 GRID_VERSION = 8  # bump when the cached grid contents change (8: meshes signed by pseudo-normal)
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
@@ -189,6 +189,7 @@ class ColliderSet:
         self._probe = None
         self._mask = None
         self._cand = np.zeros(1, np.int64)
+        self._bounds = np.zeros(6)  # the particles' bounding box of the last query
 
     def __len__(self):
         return len(self.colliders)
@@ -468,14 +469,29 @@ class ColliderSet:
                 c.read_pose(velocity_from_engine=True)
 
     def query(self, x: np.ndarray, walls: WallData):
-        """Fill ``walls`` (d, n, v for every collider and particle) at positions ``x``."""
+        """Fill ``walls`` (d, ds, n, g, v for every particle) at positions ``x``: one row per
+        collider with a particle in its widened AABB, in collider order (``walls.row``); a
+        collider whose AABB misses the particles' bounding box is not looked up at all."""
         margin = self.support
         total = 0
-        for ci, c in enumerate(self.colliders):
+        rows = 0
+        if x.shape[0]:
+            particle_bounds(x, self._bounds)
+        boxes = []
+        for c in self.colliders:
             lo, hi = c.world_aabb(margin) if (c.kinematic or c.dynamic or not hasattr(c, "_aabb")) \
                 else c._aabb
             if not (c.kinematic or c.dynamic):
                 c._aabb = (lo, hi)
+            near = bool(x.shape[0]) and not (np.any(lo > self._bounds[3:])
+                                              or np.any(hi < self._bounds[:3]))
+            boxes.append((lo, hi, near))
+        walls.reserve(sum(b[2] for b in boxes))
+        for ci, (c, (lo, hi, near)) in enumerate(zip(self.colliders, boxes)):
+            walls.row[ci] = -1
+            if not near:
+                continue  # no particle near: no row (every answer FAR)
+            d, ds, n, g, v = walls.storage(rows)
             if c.mode == "cached":
                 # dynamic chunks: the particles near a wall (a tank's floor) are a run of the
                 # cell order, and static halves left one thread all the work (peer dam break
@@ -483,20 +499,26 @@ class ColliderSet:
                 with numba.parallel_chunksize(LOOKUP_CHUNK):
                     lookup_grid(x, c.pos, c.rot, c.lin_vel, c.ang_vel, lo, hi, c.origin, c.cell,
                                 c.dist, c.sdist, c.normal, c.flags, min(c.band, self.support),
-                                c.volume_mapped, self.contact_distance(c), walls.d[ci],
-                                walls.ds[ci], walls.n[ci], walls.g[ci], walls.v[ci], self._cand)
-                total += int(self._cand[0])
+                                c.volume_mapped, self.contact_distance(c), d, ds, n, g, v,
+                                self._cand)
+                near = int(self._cand[0])
             else:
-                total += self._query_direct(ci, c, x, walls, lo, hi)
+                near = self._query_direct(c, x, d, ds, n, g, v, lo, hi)
+            total += near
+            if near:
+                walls.row[ci] = rows
+                rows += 1
+        walls.rows = rows
         self.candidates = total
 
-    def _query_direct(self, ci: int, c: Collider, x, walls: WallData, lo, hi) -> int:
-        """Exact reference: one ``getClosestPoints`` per candidate particle."""
+    def _query_direct(self, c: Collider, x, out_d, out_ds, out_n, out_g, out_v, lo, hi) -> int:
+        """Exact reference: one ``getClosestPoints`` per candidate particle, into one row of
+        the wall data."""
         if self._mask is None or self._mask.shape[0] != x.shape[0]:
             self._mask = np.zeros(x.shape[0], np.bool_)
         n = broad_phase(x, lo, hi, self._mask)
-        walls.d[ci].fill(FAR)
-        walls.ds[ci].fill(FAR)
+        out_d.fill(FAR)
+        out_ds.fill(FAR)
         idx = np.flatnonzero(self._mask)
         for i in idx:  # PyBullet has no batched closest-point call; this is the reference mode
             r = self._closest(c, x[i], self.radius, self.support)
@@ -504,10 +526,10 @@ class ColliderSet:
                 continue
             d, nrm = r
             nrm = np.asarray(nrm)
-            walls.d[ci, i] = d
-            walls.ds[ci, i] = d
-            walls.n[ci, i] = nrm
-            walls.g[ci, i] = nrm
+            out_d[i] = d
+            out_ds[i] = d
+            out_n[i] = nrm
+            out_g[i] = nrm
             s = x[i] - d * nrm - c.pos
-            walls.v[ci, i] = c.lin_vel + np.cross(c.ang_vel, s)
+            out_v[i] = c.lin_vel + np.cross(c.ang_vel, s)
         return n

@@ -227,7 +227,7 @@ class Simulation:
         rows = range(len(self.colliders)) if ci is None else [ci]
         keep = np.ones(s.n, bool)
         for c in rows:
-            keep &= self.walls.d[c] >= clearance
+            keep &= self.walls.distance(c) >= clearance
         removed = int(s.n - keep.sum())
         if removed:
             self.state = FluidState.from_positions(s.x[keep], s.mass, self.params.rest_density,
@@ -279,13 +279,17 @@ class Simulation:
             with t("collisions"):
                 self.contacts = 0
                 for ci, c in enumerate(self.colliders.colliders):
+                    k = int(self.walls.row[ci])
+                    if k < 0:  # no particle near it: no contact
+                        self._contact[ci] = 0.0
+                        continue
                     rc = self.colliders.contact_distance(c)
                     self.contacts += resolve_contacts(
-                        s.x, s.v, self.walls.d, self.walls.ds, self.walls.n, self.walls.v, ci,
+                        s.x, s.v, self.walls.d, self.walls.ds, self.walls.n, self.walls.v, k,
                         rc, c.restitution, c.friction, c.penetration_only, s.dt_prev, s.mass,
                         self._impulse)
                     if c.dynamic or self.measure_wall_forces:
-                        contact_wrench(s.x, self._impulse, self.walls.n, ci, rc, 1.0, c.pos,
+                        contact_wrench(s.x, self._impulse, self.walls.n, k, rc, 1.0, c.pos,
                                        self._contact[ci])
 
     def _advance(self, dt: float):
@@ -308,9 +312,13 @@ class Simulation:
             if not (c.dynamic or self.measure_wall_forces):
                 continue
             w = self.wrench[ci]
-            wall_reaction(s.x, f.v_walls, f.wall_p, s.rho, s.mass, P.h, P.rest_density, seed,
-                          self.walls.ds, self.walls.g, self.walls.v, f.phi, f.dphi, f.mnn, f.knn,
-                          f.g, P.alpha, P.c0, ci, c.pos, w)
+            k = int(self.walls.row[ci])
+            if k < 0:  # no particle near it: no wall force
+                w[:] = 0.0
+            else:
+                wall_reaction(s.x, f.v_walls, f.wall_p, s.rho, s.mass, P.h, P.rest_density,
+                              seed, self.walls.ds, self.walls.g, self.walls.v, f.phi, f.dphi,
+                              f.mnn, f.knn, f.g, P.alpha, P.c0, k, c.pos, w)
             w += self._contact[ci]
             self.impulse_total[ci] += w[:3] * dt
             if c.dynamic:

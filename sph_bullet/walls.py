@@ -53,26 +53,64 @@ FAR = 1.0e30
 
 
 class WallData:
-    """Per-collider wall answers for N particles, SI units:
+    """Per-collider wall answers for N particles, SI units, one row per collider that has a
+    particle near it (M of the C colliders, ``count``):
 
-    d   (C, N)     distance of the particle centre to the surface, m (FAR beyond the support)
-    ds  (C, N)     equivalent-plane distance for the SPH wall terms, m (= d on flat faces)
-    g   (C, N, 3)  gradient of ds (= n on flat faces): the SPH wall force is along Phi'(ds) g,
+    d   (M, N)     distance of the particle centre to the surface, m (FAR beyond the support)
+    ds  (M, N)     equivalent-plane distance for the SPH wall terms, m (= d on flat faces)
+    g   (M, N, 3)  gradient of ds (= n on flat faces): the SPH wall force is along Phi'(ds) g,
                    the exact gradient of the wall density rho0 Phi(ds), so it does no net work
-    n   (C, N, 3)  outward unit normal, world frame
-    v   (C, N, 3)  surface velocity at the closest point, m/s
+    n   (M, N, 3)  outward unit normal, world frame
+    v   (M, N, 3)  surface velocity at the closest point, m/s
+    row (C,)       collider ``ci``'s row, -1 where no particle is near it (its every answer
+                   would be FAR), set by each query (``ColliderSet.query``), in collider order
+
+    A collider away from the water costs the fluid's passes, the reorder and the contacts
+    nothing: they loop over the M rows only (measured, 66,816 particles in a tank and 30 small
+    cubes beside it: see the README, "Colliders away from the water"). Until a query every
+    collider has its row (``row[ci] = ci``).
     """
 
     def __init__(self, n_colliders: int, n_particles: int):
-        self.d = np.full((n_colliders, n_particles), FAR)
-        self.ds = np.full((n_colliders, n_particles), FAR)  # SPH (equivalent-plane) distance
-        self.g = np.zeros((n_colliders, n_particles, 3))  # grad ds (= n on flat faces)
-        self.n = np.zeros((n_colliders, n_particles, 3))
-        self.v = np.zeros((n_colliders, n_particles, 3))
+        self._allocate(n_colliders, n_particles)
+        self.row = np.arange(n_colliders)
+        self.rows = n_colliders  # M: the rows in use (the first M of the storage)
+
+    def _allocate(self, rows: int, n_particles: int):
+        self._d = np.full((rows, n_particles), FAR)
+        self._ds = np.full((rows, n_particles), FAR)  # SPH (equivalent-plane) distance
+        self._g = np.zeros((rows, n_particles, 3))  # grad ds (= n on flat faces)
+        self._n = np.zeros((rows, n_particles, 3))
+        self._v = np.zeros((rows, n_particles, 3))
+
+    def reserve(self, rows: int):
+        """Storage for at least ``rows`` rows before a query fills them (their contents are
+        then void); storage over twice that is given back, so the memory follows the colliders
+        near the water (88 bytes a particle each), not all of them."""
+        have = self._d.shape[0]
+        if have < rows or have > 2 * rows + 1:
+            self._allocate(rows, self._d.shape[1])
+
+    d = property(lambda self: self._d[: self.rows])
+    ds = property(lambda self: self._ds[: self.rows])
+    g = property(lambda self: self._g[: self.rows])
+    n = property(lambda self: self._n[: self.rows])
+    v = property(lambda self: self._v[: self.rows])
 
     @property
     def count(self) -> int:
-        return self.d.shape[0]
+        """M: the colliders with a row (a particle near them)."""
+        return self.rows
+
+    def storage(self, k: int):
+        """Row ``k`` of the storage, (d, ds, n, g, v), for a query to fill (``k`` may be past
+        the rows in use while the query assigns them)."""
+        return self._d[k], self._ds[k], self._n[k], self._g[k], self._v[k]
+
+    def distance(self, ci: int) -> np.ndarray:
+        """Collider ``ci``'s distances (N,), FAR everywhere where it has no row."""
+        k = int(self.row[ci])
+        return self._d[k] if k >= 0 else np.full(self._d.shape[1], FAR)
 
     def reorder(self, order, scratch_d, scratch_v3):
         """Put every per-particle row into ``order`` (the particles' new order)."""
@@ -83,7 +121,12 @@ class WallData:
                 permute_rows(arr, order, scratch_v3)
 
     def resize(self, n_colliders: int, n_particles: int):
-        self.__init__(n_colliders, n_particles)
+        """For ``n_colliders`` colliders and ``n_particles`` particles, no row yet (every answer
+        FAR until the next query assigns them: no storage for colliders that never come near
+        the water)."""
+        self._allocate(0, n_particles)
+        self.row = np.full(n_colliders, -1)
+        self.rows = 0
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -444,6 +487,31 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
                   p0 + q0 / cell, p1 + q1 / cell, p2 + q2 / cell, out_d, out_ds, out_n, out_g,
                   out_v)
     cand[0] = count
+
+
+@njit(parallel=True, cache=True)
+def particle_bounds(x, out):
+    """The particles' bounding box: ``out[0:3]`` the least and ``out[3:6]`` the largest
+    coordinates (one parallel pass)."""
+    x0 = x[0, 0]
+    x1 = x[0, 0]
+    y0 = x[0, 1]
+    y1 = x[0, 1]
+    z0 = x[0, 2]
+    z1 = x[0, 2]
+    for i in prange(x.shape[0]):
+        x0 = min(x0, x[i, 0])
+        x1 = max(x1, x[i, 0])
+        y0 = min(y0, x[i, 1])
+        y1 = max(y1, x[i, 1])
+        z0 = min(z0, x[i, 2])
+        z1 = max(z1, x[i, 2])
+    out[0] = x0
+    out[1] = y0
+    out[2] = z0
+    out[3] = x1
+    out[4] = y1
+    out[5] = z1
 
 
 @njit(parallel=True, cache=True)

@@ -166,7 +166,9 @@ def test_fluid_inside_a_body_is_removed_at_the_start():
     sim.add_body(os.path.join(URDF, "cube.urdf"), position=(0.21, 0.21, 0.155), density=500.0)
     # the cube (0.1 m, faces between lattice planes) covers 5 x 5 x 5 lattice sites
     assert n0 - sim.state.n == 125
-    assert sim.walls.d.shape == (1, sim.state.n)
+    assert sim.walls.row.shape == (1,) and sim.walls._d.shape[1] == sim.state.n
+    sim.step()  # the query gives the cube, which the water touches, its row
+    assert sim.walls.d.shape == (1, sim.state.n) and sim.walls.row[0] == 0
     assert sim.n0 == sim.state.n and sim.mass0 == pytest.approx(sim.state.n * sim.state.mass)
     sim.close()
 

@@ -148,7 +148,7 @@ def test_kinematic_collider_moved_by_the_user_pushes_the_water():
         sim.step(0.2 - sim.state.t)
     s = sim.state
     assert paddle.lin_vel[0] == pytest.approx(speed, rel=0.05)  # read back, not told
-    assert sim.walls.d[1].min() > 0.0  # nobody inside the moving paddle
+    assert sim.walls.distance(1).min() > 0.0  # nobody inside the moving paddle
     face = x0 + speed * s.t + 0.05  # the paddle's front face pushes the water ahead of it
     front = (s.x[:, 0] > face) & (s.x[:, 0] < face + 1.5 * P.spacing) \
         & (np.abs(s.x[:, 1] - 0.25) < 0.04) & (s.x[:, 2] > 0.06) & (s.x[:, 2] < 0.14)
@@ -251,3 +251,33 @@ def test_closest_point_on_triangle_beats_any_sampled_point():
         assert lam.min() >= -1e-9 and lam.sum() <= 1.0 + 1e-9
         samples = a + np.outer(u, b - a) + np.outer(v, c - a)
         assert np.linalg.norm(q - p) <= np.linalg.norm(samples - p, axis=1).min() + 1e-12
+
+
+@pytest.mark.parametrize("mode", ["cached", "direct"])
+def test_colliders_away_from_the_water_get_no_row_and_change_nothing(mode):
+    """A tank of water and cubes: three beside the tank (their AABBs miss the water's), one
+    in the water. Only the tank and the wet cube get rows (``WallData.row``), the storage holds
+    those two rows only, the dry cubes answer FAR with no wall force, and the run equals, bit
+    for bit, the same run without the dry cubes (they cost the passes nothing and do nothing)."""
+    from sph_bullet.validate import _tank_sim
+    from sph_bullet.walls import FAR
+    runs = []
+    for dry in (0, 3):
+        sim = _tank_sim("dfsph", 0.0125, (0.1, 0.1), 0.06, 0.1)
+        sim.measure_wall_forces = True
+        sim.add_collider(f"{URDF}/cube.urdf", position=(0.05, 0.05, 0.02), scale=0.2, mode=mode)
+        for k in range(dry):
+            sim.add_collider(f"{URDF}/cube.urdf", position=(0.4 + 0.2 * k, 0.05, 0.05),
+                             scale=0.5, mode=mode)
+        for _ in range(4):
+            sim.step()
+        w = sim.walls
+        assert w.rows == 2 and list(w.row) == [0, 1] + [-1] * dry
+        assert w._d.shape[0] <= 2 * 2 + 1 and w.d.shape == (2, sim.state.n)
+        for ci in range(2, 2 + dry):
+            assert np.all(w.distance(ci) == FAR) and np.all(sim.wrench[ci] == 0.0)
+        assert np.any(sim.wrench[1] != 0.0)  # the wet cube feels the water
+        runs.append((sim.state.x.copy(), sim.state.v.copy(), sim.wrench[:2].copy()))
+        sim.close()
+    for a, b in zip(runs[0], runs[1]):
+        assert np.array_equal(a, b)
