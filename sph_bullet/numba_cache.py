@@ -1,0 +1,66 @@
+"""Numba's on-disk cache of this package, kept in step with the package's sources.
+
+Numba stamps a cached function with its own source file only (its modification time and
+size): a kernel that inlines a helper from another module (``kernels.pair_r`` and
+``neighbors._row`` are inlined into ``dfsph`` and ``walls`` passes) keeps the helper's old
+code after that other file changes, until its own file changes too. Measured on 2026-12-15:
+eight steps of the peer dam break from a checkpoint gave other last bits in a checkout whose
+cache had been filled across several sessions' edits than in a fresh clone of the same commit
+(each deterministic), and the same bits as the fresh clone once that cache was emptied.
+
+So at import the package hashes its sources (``source_hash``) and, where the hash differs from
+the one its cache was filled with (``__pycache__/numba-sources.sha256``), deletes the
+package's cached functions (``*.nbi``, ``*.nbc`` in ``__pycache__``): they compile again on
+their first call (about 10 s per preset), then load from the cache as before. This covers the
+in-tree cache, Numba's default for a writable install (an editable one, a git checkout);
+a wheel upgrade replaces every source file, which Numba's own stamps see, and a cache placed
+elsewhere with ``NUMBA_CACHE_DIR`` is the user's to clear.
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import os
+
+STAMP = "numba-sources.sha256"
+
+
+def source_hash(package_dir: str) -> str:
+    """SHA-256 of the package's Python sources (names and contents, in sorted order)."""
+    h = hashlib.sha256()
+    for path in sorted(glob.glob(os.path.join(package_dir, "*.py"))):
+        h.update(os.path.basename(path).encode())
+        with open(path, "rb") as f:
+            h.update(f.read())
+    return h.hexdigest()
+
+
+def refresh(package_dir: str) -> bool:
+    """Delete the in-tree cached functions of ``package_dir`` when its sources changed since
+    they were cached; returns whether it did. Never raises: a read-only or missing cache
+    directory is left as it is."""
+    cache = os.path.join(package_dir, "__pycache__")
+    stamp = os.path.join(cache, STAMP)
+    try:
+        now = source_hash(package_dir)
+        try:
+            with open(stamp) as f:
+                if f.read().strip() == now:
+                    return False
+        except FileNotFoundError:
+            pass
+        if not os.path.isdir(cache):
+            os.makedirs(cache, exist_ok=True)
+        for path in glob.glob(os.path.join(cache, "*.nbi")) + glob.glob(
+                os.path.join(cache, "*.nbc")):
+            try:
+                os.remove(path)
+            except FileNotFoundError:
+                pass  # another process cleared it first
+        tmp = f"{stamp}.{os.getpid()}.tmp"
+        with open(tmp, "w") as f:
+            f.write(now + "\n")
+        os.replace(tmp, stamp)
+        return True
+    except OSError:
+        return False
