@@ -1,20 +1,19 @@
 """Numba's on-disk cache of this package, kept in step with the package's sources.
 
 Numba stamps a cached function with its own source file only (its modification time and
-size): a kernel that inlines a helper from another module (``kernels.pair_r`` and
-``neighbors._row`` are inlined into ``dfsph`` and ``walls`` passes) keeps the helper's old
-code after that other file changes, until its own file changes too. Measured on 2026-12-15:
-eight steps of the peer dam break from a checkpoint gave other last bits in a checkout whose
-cache had been filled across several sessions' edits than in a fresh clone of the same commit
-(each deterministic), and the same bits as the fresh clone once that cache was emptied.
+size); its documentation lists the limitation ("Cache invalidation fails to recognize changes
+in symbols defined in another file", user manual, "Notes on Caching"). A kernel that inlines
+a helper from another module (``kernels.pair_r``, ``neighbors._row`` and the like are inlined
+into the ``dfsph``, ``forces`` and ``walls`` passes) would keep the helper's old code after
+only that other file changed, in an editable install or a git checkout.
 
 So at import the package hashes its sources (``source_hash``) and, where the hash differs from
 the one its cache was filled with (``__pycache__/numba-sources.sha256``), deletes the
 package's cached functions (``*.nbi``, ``*.nbc`` in ``__pycache__``): they compile again on
 their first call (about 10 s per preset), then load from the cache as before. This covers the
-in-tree cache, Numba's default for a writable install (an editable one, a git checkout);
-a wheel upgrade replaces every source file, which Numba's own stamps see, and a cache placed
-elsewhere with ``NUMBA_CACHE_DIR`` is the user's to clear.
+in-tree cache, Numba's default for a writable install; a wheel upgrade replaces every source
+file, which Numba's own stamps see, and a cache placed elsewhere with ``NUMBA_CACHE_DIR`` is
+the user's to clear.
 """
 from __future__ import annotations
 
