@@ -39,8 +39,9 @@ import numpy as np
 import pybullet as pb
 
 from .params import ConfigError
+from .neighbors import particle_bounds
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, cell_flags, lookup_grid,
-                    mesh_sides, particle_bounds, sph_distance)
+                    mesh_sides, sph_distance)
 
 GRID_VERSION = 8  # bump when the cached grid contents change (8: meshes signed by pseudo-normal)
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",

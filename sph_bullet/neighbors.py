@@ -254,6 +254,31 @@ def _row_yz(r, nty):
     return (t % nty) * TILE + r % TILE, (t // nty) * TILE + (r // TILE) % TILE
 
 
+@njit(parallel=True, cache=True)
+def particle_bounds(x, out):
+    """The particles' bounding box: ``out[0:3]`` the least and ``out[3:6]`` the largest
+    coordinates (one parallel pass)."""
+    x0 = x[0, 0]
+    x1 = x[0, 0]
+    y0 = x[0, 1]
+    y1 = x[0, 1]
+    z0 = x[0, 2]
+    z1 = x[0, 2]
+    for i in prange(x.shape[0]):
+        x0 = min(x0, x[i, 0])
+        x1 = max(x1, x[i, 0])
+        y0 = min(y0, x[i, 1])
+        y1 = max(y1, x[i, 1])
+        z0 = min(z0, x[i, 2])
+        z1 = max(z1, x[i, 2])
+    out[0] = x0
+    out[1] = y0
+    out[2] = z0
+    out[3] = x1
+    out[4] = y1
+    out[5] = z1
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def spatial_keys(x, inv_h, keys, box):
     """Linear index of each particle's cell in the particles' bounding box of cells, x fastest
@@ -265,22 +290,11 @@ def spatial_keys(x, inv_h, keys, box):
         return 1
     lo = np.empty(3, np.int64)
     hi = np.empty(3, np.int64)
-    x0 = x[0, 0]
-    x1 = x[0, 0]
-    y0 = x[0, 1]
-    y1 = x[0, 1]
-    z0 = x[0, 2]
-    z1 = x[0, 2]
-    for i in prange(n):  # the bounding box: one parallel pass (serial per axis: 0.42 ms at 125k)
-        x0 = min(x0, x[i, 0])
-        x1 = max(x1, x[i, 0])
-        y0 = min(y0, x[i, 1])
-        y1 = max(y1, x[i, 1])
-        z0 = min(z0, x[i, 2])
-        z1 = max(z1, x[i, 2])
-    for d, (mn, mx) in enumerate(((x0, x1), (y0, y1), (z0, z1))):
-        lo[d] = np.int64(math.floor(mn * inv_h))
-        hi[d] = np.int64(math.floor(mx * inv_h))
+    bb = np.empty(6)
+    particle_bounds(x, bb)  # one parallel pass (serial per axis: 0.42 ms at 125k)
+    for d in range(3):
+        lo[d] = np.int64(math.floor(bb[d] * inv_h))
+        hi[d] = np.int64(math.floor(bb[3 + d] * inv_h))
     nx = hi[0] - lo[0] + 1
     ny = hi[1] - lo[1] + 1
     nz = hi[2] - lo[2] + 1

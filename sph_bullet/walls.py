@@ -490,31 +490,6 @@ def lookup_grid(x, pos, rot, lin_vel, ang_vel, lo, hi, origin, cell, dist, sdist
 
 
 @njit(parallel=True, cache=True)
-def particle_bounds(x, out):
-    """The particles' bounding box: ``out[0:3]`` the least and ``out[3:6]`` the largest
-    coordinates (one parallel pass)."""
-    x0 = x[0, 0]
-    x1 = x[0, 0]
-    y0 = x[0, 1]
-    y1 = x[0, 1]
-    z0 = x[0, 2]
-    z1 = x[0, 2]
-    for i in prange(x.shape[0]):
-        x0 = min(x0, x[i, 0])
-        x1 = max(x1, x[i, 0])
-        y0 = min(y0, x[i, 1])
-        y1 = max(y1, x[i, 1])
-        z0 = min(z0, x[i, 2])
-        z1 = max(z1, x[i, 2])
-    out[0] = x0
-    out[1] = y0
-    out[2] = z0
-    out[3] = x1
-    out[4] = y1
-    out[5] = z1
-
-
-@njit(parallel=True, cache=True)
 def broad_phase(x, lo, hi, mask):
     """mask[i] = particle i lies in the widened AABB [lo, hi]; returns how many do."""
     count = 0
