@@ -487,7 +487,7 @@ class ColliderSet:
             near = bool(x.shape[0]) and not (np.any(lo > self._bounds[3:])
                                               or np.any(hi < self._bounds[:3]))
             boxes.append((lo, hi, near))
-        walls.reserve(sum(b[2] for b in boxes))
+        walls.reserve(sum(b[2] for b in boxes), x.shape[0])
         for ci, (c, (lo, hi, near)) in enumerate(zip(self.colliders, boxes)):
             walls.row[ci] = -1
             if not near:

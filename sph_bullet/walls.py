@@ -83,13 +83,13 @@ class WallData:
         self._n = np.zeros((rows, n_particles, 3))
         self._v = np.zeros((rows, n_particles, 3))
 
-    def reserve(self, rows: int):
-        """Storage for at least ``rows`` rows before a query fills them (their contents are
-        then void); storage over twice that is given back, so the memory follows the colliders
-        near the water (88 bytes a particle each), not all of them."""
+    def reserve(self, rows: int, n_particles: int):
+        """Storage for at least ``rows`` rows of ``n_particles`` before a query fills them
+        (their contents are then void); storage over twice that is given back, so the memory
+        follows the colliders near the water (88 bytes a particle each), not all of them."""
         have = self._d.shape[0]
-        if have < rows or have > 2 * rows + 1:
-            self._allocate(rows, self._d.shape[1])
+        if have < rows or have > 2 * rows + 1 or self._d.shape[1] != n_particles:
+            self._allocate(rows, n_particles)
 
     d = property(lambda self: self._d[: self.rows])
     ds = property(lambda self: self._ds[: self.rows])
