@@ -701,11 +701,11 @@ class DFSPHSolver:
         check of its own: one pass over the pairs less per step (peer dam break: 2.07
         iterations per step either way, mean density error 0.017% either way)."""
         P = self.params
+        least = P.min_density_iterations
         it = 0
         while True:
             err = self._stiffness(f, dt, True)
             self.last_density_error = err
-            least = P.min_density_iterations
             if (err <= P.density_tolerance and it >= least) or it >= P.max_iterations:
                 return it
             self._apply(f, dt)

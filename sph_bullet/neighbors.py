@@ -547,22 +547,15 @@ def add_one_sided(cell_start, bounds, nbr, cnt, one, incoming, foreign, n_foreig
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def max_moved2(x, x_ref, part):
-    """The largest squared displacement ``|x_i - x_ref_i|^2`` (the Verlet skin's test; ``part``
-    (chunks,) scratch, one per prange chunk)."""
-    n = x.shape[0]
-    chunks = part.shape[0]
-    for c in prange(chunks):
-        best = 0.0
-        for i in range(c * n // chunks, (c + 1) * n // chunks):
-            dx = x[i, 0] - x_ref[i, 0]
-            dy = x[i, 1] - x_ref[i, 1]
-            dz = x[i, 2] - x_ref[i, 2]
-            best = max(best, dx * dx + dy * dy + dz * dz)
-        part[c] = best
+def max_moved2(x, x_ref):
+    """The largest squared displacement ``|x_i - x_ref_i|^2`` (the Verlet skin's test; a
+    prange max reduction, as ``integrate.max_norms``)."""
     best = 0.0
-    for c in range(chunks):
-        best = max(best, part[c])
+    for i in prange(x.shape[0]):
+        dx = x[i, 0] - x_ref[i, 0]
+        dy = x[i, 1] - x_ref[i, 1]
+        dz = x[i, 2] - x_ref[i, 2]
+        best = max(best, dx * dx + dy * dy + dz * dz)
     return best
 
 

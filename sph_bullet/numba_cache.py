@@ -48,8 +48,7 @@ def refresh(package_dir: str) -> bool:
                     return False
         except FileNotFoundError:
             pass
-        if not os.path.isdir(cache):
-            os.makedirs(cache, exist_ok=True)
+        os.makedirs(cache, exist_ok=True)
         for path in glob.glob(os.path.join(cache, "*.nbi")) + glob.glob(
                 os.path.join(cache, "*.nbc")):
             try:

@@ -278,10 +278,12 @@ class FluidParams:
                      else self.rest_density * c0 * c0 / self.gamma)
         if self.preset != "seed" and not (self.viscosity_model == "artificial"
                                           and self.alpha >= MIN_ALPHA):
-            what = (f"alpha = {self.alpha:g}" if self.viscosity_model == "artificial"
-                    else f"viscosity_model = {self.viscosity_model!r} (no artificial viscosity)")
+            key, what = (("alpha", f"alpha = {self.alpha:g}")
+                         if self.viscosity_model == "artificial" else
+                         ("viscosity_model", f"viscosity_model = {self.viscosity_model!r} "
+                          "(no artificial viscosity)"))
             grows = "1.1 m/s" if self.preset == "wcsph" else "0.2 m/s"
-            warnings.warn(f"fluid.{what.split(' ')[0]}: with {what}, {self.preset} water at rest "
+            warnings.warn(f"fluid.{key}: with {what}, {self.preset} water at rest "
                           f"under gravity does not stay at rest (its pressure noise grows: rms "
                           f"speed {grows} after 0.6 s in a tank at alpha 0); keep the artificial "
                           f"model with alpha >= {MIN_ALPHA} (FluidParams.alpha)", RuntimeWarning,

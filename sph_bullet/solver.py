@@ -127,7 +127,6 @@ class FluidSolver:
                              grow=params.max_neighbors == 0,
                              cut=params.h if self.skin > 0.0 else None)
         self._x_built = np.empty((0, 3))  # positions the kept lists were built at
-        self._moved = np.zeros(64)
         self.builds = 0  # neighbour builds, and steps that kept the lists (``neighbors``)
         self.kept = 0
         self._built_for = None  # (half lists, reorder, search) of the last build
@@ -203,7 +202,7 @@ class FluidSolver:
         s = self.state
         if self.skin <= 0.0 or self._x_built.shape != s.x.shape or self.grid.n != s.n:
             return False
-        return max_moved2(s.x, self._x_built, self._moved) <= (0.5 * self.skin) ** 2
+        return max_moved2(s.x, self._x_built) <= (0.5 * self.skin) ** 2
 
     def kept_lists_at(self):
         """The positions the kept lists were built at (a checkpoint saves them), or None

@@ -67,8 +67,8 @@ class WallData:
 
     A collider away from the water costs the fluid's passes, the reorder and the contacts
     nothing: they loop over the M rows only (measured, 66,816 particles in a tank and 30 small
-    cubes beside it: see the README, "Colliders away from the water"). Until a query every
-    collider has its row (``row[ci] = ci``).
+    cubes beside it: see the README, "Colliders away from the water"). ``WallData(C, N)`` gives
+    every collider its row (``row[ci] = ci``); ``resize`` gives none, until the next query.
     """
 
     def __init__(self, n_colliders: int, n_particles: int):
