@@ -75,6 +75,17 @@ def check_urdf(path: str, where: str) -> None:
 LOOKUP_CHUNK = 1024  # particles per scheduling chunk of the grid lookup
 
 
+def x_fastest(a: np.ndarray) -> np.ndarray:
+    """``a`` (nx, ny, nz[, 3]) indexed as before, stored with x fastest (then the components
+    of a vector node, then y, then z): a copy whose memory follows the particles' cell order
+    (x fastest along rows of cells), so the particles of a row read the grid's node lines
+    one after the other. With z fastest, the lookup of the peer dam break's tank (125k
+    particles, 8M nodes) took 2.75 against 2.27 ms alone, with the same answers."""
+    if a.ndim == 3:
+        return np.ascontiguousarray(a.transpose(2, 1, 0)).transpose(2, 1, 0)
+    return np.ascontiguousarray(a.transpose(2, 1, 0, 3)).transpose(2, 1, 0, 3)
+
+
 @dataclass
 class Shape:
     """One collision shape, for drawing: kind 'box' | 'sphere' | 'cylinder' | 'capsule' |
@@ -341,9 +352,10 @@ class ColliderSet:
         # the general lookup's answer beyond the band (margin: it reads float32 nodes)
         beyond = band + 1e-5 * c.cell
         cell_flags(c.dist, c.sdist, c.normal, c.cell, band + c.cell, far, beyond, c.flags)
-        c.dist = c.dist.astype(np.float32)
-        c.sdist = c.sdist.astype(np.float32)
-        c.normal = c.normal.astype(np.float32)
+        c.dist = x_fastest(c.dist.astype(np.float32))
+        c.sdist = x_fastest(c.sdist.astype(np.float32))
+        c.normal = x_fastest(c.normal.astype(np.float32))
+        c.flags = x_fastest(c.flags)
 
     def _sample_grid(self, c: Collider, llo, cell: float, dims, band: float):
         """``getClosestPoints`` at the grid nodes (body frame). Coarse to fine: a pass at 4x the

@@ -90,41 +90,45 @@ def viscosity_lap(r, h):
     return 45.0 / (PI * h**6) * (h - r)
 
 
-# The accurate kernels are written branch-free (selects instead of early returns), so the
-# pair loops that call them vectorise: the forces' pair loop went from 0.103 to 0.076 us per
-# particle-step at 97k particles (2 threads) with results equal to round-off.
+# The accurate kernels are written branch-free, so the pair loops that call them vectorise:
+# first with selects (the forces' pair loop 0.103 -> 0.076 us per particle-step at 97k
+# particles, 2 threads), now as polynomials of ``a = max(1 - q, 0)`` and ``b = max(1/2 - q, 0)``,
+# which vanish past their piece, so no comparison is left at all. The selects' masks cost
+# their conversions in every pair (the cubic spline is ``2 a^3 - 8 b^3``: on each piece it is
+# the polynomial above; measured on DFSPH's first pass, 125k particles, 2 threads: 17.2 -> 14.7
+# ms; results equal to round-off, tested against the piecewise form).
 @njit(cache=True, fastmath=True, inline="always")
 def cubic(r, h):
+    """``8/(pi h^3) (2 a^3 - 8 b^3)``, ``a = max(1 - q, 0)``, ``b = max(1/2 - q, 0)``."""
     q = r / h
-    d = 1.0 - q
-    s = 8.0 / (PI * h**3)
-    w = s * (6.0 * q * q * q - 6.0 * q * q + 1.0) if q <= 0.5 else s * 2.0 * d * d * d
-    return w if q < 1.0 else 0.0
+    a = max(1.0 - q, 0.0)
+    b = max(0.5 - q, 0.0)
+    return 8.0 / (PI * h**3) * (2.0 * a * a * a - 8.0 * b * b * b)
 
 
 @njit(cache=True, fastmath=True, inline="always")
 def cubic_dwdr(r, h):
+    """``48/(pi h^4) (4 b^2 - a^2)`` (``cubic``'s a and b)."""
     q = r / h
-    d = 1.0 - q
-    s = 48.0 / (PI * h**4)
-    w = s * q * (3.0 * q - 2.0) if q <= 0.5 else -s * d * d
-    return w if q < 1.0 else 0.0
+    a = max(1.0 - q, 0.0)
+    b = max(0.5 - q, 0.0)
+    return 48.0 / (PI * h**4) * (4.0 * b * b - a * a)
 
 
 @njit(cache=True, fastmath=True, inline="always")
 def wendland(r, h):
+    """``21/(2 pi h^3) a^4 (1 + 4q)``, ``a = max(1 - q, 0)``."""
     q = r / h
-    d = 1.0 - q
-    w = 21.0 / (2.0 * PI * h**3) * d * d * d * d * (1.0 + 4.0 * q)
-    return w if q < 1.0 else 0.0
+    a = max(1.0 - q, 0.0)
+    return 21.0 / (2.0 * PI * h**3) * a * a * a * a * (1.0 + 4.0 * q)
 
 
 @njit(cache=True, fastmath=True, inline="always")
 def wendland_dwdr(r, h):
+    """``-210/(pi h^4) q a^3``."""
     q = r / h
-    d = 1.0 - q
-    w = -210.0 / (PI * h**4) * q * d * d * d
-    return w if q < 1.0 else 0.0
+    a = max(1.0 - q, 0.0)
+    return -210.0 / (PI * h**4) * q * a * a * a
 
 
 @njit(cache=True, fastmath=True, inline="always")

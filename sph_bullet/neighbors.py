@@ -42,6 +42,13 @@ P2 = 19349663
 P3 = 83492791
 CHUNK = 256
 
+# INDEX: the dtype of the lists' entries (``nbr``, ``hnbr``, the build's candidates). Unsigned,
+# so that Numba indexes the particle arrays with them directly: a signed index gets the
+# negative-index wraparound (a shift, a mask and an add per array read) in every pair of every
+# pass. Measured on the peer dam break's state at t = 0.35 s (125k particles, 2 threads, one
+# process, best of 41): a DFSPH stiffness pass 4.32 -> 3.72-3.86 ms, an apply pass 4.0 -> 3.36.
+INDEX = np.uint32
+
 
 def is_prime(c: int) -> bool:
     if c < 2:
@@ -135,8 +142,8 @@ def permute(arr, order, scratch):
 @njit(cache=True, inline="always")
 def _scratch(size):
     """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection."""
-    return (np.empty(size, np.int32), np.empty(size), np.empty(size), np.empty(size),
-            np.empty(size), np.empty(size, np.int32))
+    return (np.empty(size, INDEX), np.empty(size), np.empty(size), np.empty(size),
+            np.empty(size), np.empty(size, INDEX))
 
 
 @njit(cache=True, inline="always")
@@ -740,16 +747,16 @@ class HashGrid:
         self.used_dense = False
         self.half = False
         # full lists, allocated at the first full build (a half-list solver never needs them)
-        self.nbr = np.empty((0, self.capacity), np.int32)
+        self.nbr = np.empty((0, self.capacity), INDEX)
         self.cnt = np.zeros(n, np.int32)
-        self.hnbr = np.empty((0, 0), np.int32)
+        self.hnbr = np.empty((0, 0), INDEX)
         self.hcnt = np.zeros(n, np.int32)
         self.deg = self.cnt
         self.hone = np.zeros(n, np.int32)
         self.rows = np.zeros(2, np.int64)
         self._acc = np.zeros(0)
         self._incoming = np.zeros(n, np.int32)
-        self._foreign = np.zeros((0, 0, 2), np.int32)
+        self._foreign = np.zeros((0, 0, 2), INDEX)
         self._n_foreign = np.zeros(0, np.int64)
         self.overflow = np.zeros(2, np.int64)
         self._kept = None  # the lists as built, (nbr, cnt, one) or (nbr, cnt), when ``cut`` < h
@@ -817,7 +824,7 @@ class HashGrid:
         if self.half:
             return self._build_half(x)
         if self.nbr.shape[0] != self.n:
-            self.nbr = np.empty((self.n, self.capacity), np.int32)
+            self.nbr = np.empty((self.n, self.capacity), INDEX)
         self.deg = self.cnt
         if self.used_dense:
             starts = self.spatial_start[: self.dense_cells + 1]
@@ -829,7 +836,7 @@ class HashGrid:
             build_neighbor_list(x, self.h, self.n_h, self.cell_start, self.order, self.nbr,
                                 self.cnt, self.overflow)
         if self._overflowed(int(self.overflow[0])):
-            self.nbr = np.empty((self.n, self.capacity), np.int32)
+            self.nbr = np.empty((self.n, self.capacity), INDEX)
             return self._build(x, dense)
 
     def _overflowed(self, need: int, stacklevel: int = 4) -> bool:
@@ -854,10 +861,10 @@ class HashGrid:
         width = self.hnbr.shape[1]
         if self.hnbr.shape[0] != n or width == 0:
             width = max(8, int(self.HALF_WIDTH * self.capacity))
-            self.hnbr = np.empty((n, width), np.int32)
+            self.hnbr = np.empty((n, width), INDEX)
         runs = numba.get_num_threads()
         if self._foreign.shape[0] != runs:
-            self._foreign = np.zeros((runs, n // 8 + 1024, 2), np.int32)
+            self._foreign = np.zeros((runs, n // 8 + 1024, 2), INDEX)
             self._n_foreign = np.zeros(runs, np.int64)
         if self._incoming.shape[0] != n:
             self._incoming = np.zeros(n, np.int32)
@@ -878,14 +885,14 @@ class HashGrid:
         if need or queued:
             self._incoming[:] = 0
             if queued:  # more boundary pairs than the queue holds: a longer queue
-                self._foreign = np.zeros((runs, queued + queued // 4, 2), np.int32)
+                self._foreign = np.zeros((runs, queued + queued // 4, 2), INDEX)
             if need:
                 # a row longer than the width: widen it silently (the capacity counts full
                 # neighbours, checked below), unless the row alone is over the capacity
                 if need + 1 > self.capacity:
                     self._overflowed(need + 1, stacklevel=5)
                 self.hnbr = np.empty((n, min(max(need + need // 4, width + 1),
-                                             self.MAX_CAPACITY)), np.int32)
+                                             self.MAX_CAPACITY)), INDEX)
             return self._build_half(x)
         if self.rows.shape[0] != runs + 1:
             self.rows = np.zeros(runs + 1, np.int64)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from conftest import assert_same_states
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
-from sph_bullet.neighbors import HashGrid, NeighborOverflow, brute_force_neighbors
+from sph_bullet.neighbors import INDEX, HashGrid, NeighborOverflow, brute_force_neighbors
 
 S = 0.02
 
@@ -29,7 +29,7 @@ def _check_half_lists(g, xs, h):
     in different runs); self nowhere; ``deg`` the full counts."""
     assert g.half
     n = xs.shape[0]
-    ref_nbr = np.empty((n, 512), np.int32)
+    ref_nbr = np.empty((n, 512), INDEX)
     ref_cnt = np.zeros(n, np.int32)
     brute_force_neighbors(xs, h, ref_nbr, ref_cnt)
     run = np.searchsorted(g.rows, np.arange(n), side="right") - 1

@@ -50,6 +50,32 @@ def test_gradient_matches_finite_difference(name):
         assert abs(fd - dw(r)) < 1e-5 * abs(dw(0.5 * H)) + 1e-6 * abs(fd)
 
 
+def _piecewise(name, r):
+    """The textbook piecewise forms (kernels.py's docstring) of the accurate kernels and
+    their dW/dr, which ``kernels`` writes as polynomials of max(1 - q, 0), max(1/2 - q, 0)."""
+    q = r / H
+    if name == "cubic":
+        s, g = 8.0 / (math.pi * H**3), 48.0 / (math.pi * H**4)
+        if q <= 0.5:
+            return s * (6 * q**3 - 6 * q**2 + 1), g * q * (3 * q - 2)
+        return (s * 2 * (1 - q) ** 3, -g * (1 - q) ** 2) if q < 1 else (0.0, 0.0)
+    if q >= 1:
+        return 0.0, 0.0
+    return (21.0 / (2 * math.pi * H**3) * (1 - q) ** 4 * (1 + 4 * q),
+            -210.0 / (math.pi * H**4) * q * (1 - q) ** 3)
+
+
+@pytest.mark.parametrize("name", ["cubic", "wendland"])
+def test_branch_free_kernels_equal_the_piecewise_forms(name):
+    w, dw = DERIV[name]
+    peak, slope = abs(w(0.0)), abs(dw(0.5 * H))
+    rs = np.concatenate([np.linspace(0.0, 1.2 * H, 241), 0.5 * H * (1 + np.array([-1e-12, 1e-12])),
+                         H * (1 - np.array([1e-9, 1e-12]))])
+    for r in rs:
+        pw, pdw = _piecewise(name, r)
+        assert abs(w(r) - pw) <= 1e-13 * peak and abs(dw(r) - pdw) <= 1e-13 * slope, r
+
+
 def _fd_laplacian(w, r):
     # radial Laplacian W'' + 2 W'/r by central differences
     e = 1e-4 * H

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sph_bullet.neighbors import (PARTICLE_CHUNK, HashGrid, balanced_cell_chunks,
+from sph_bullet.neighbors import (INDEX, PARTICLE_CHUNK, HashGrid, balanced_cell_chunks,
                                   brute_force_neighbors, build_neighbor_list, cell_hash,
                                   compute_keys, counting_sort, next_prime)
 
@@ -14,7 +14,7 @@ def _sets(nbr, cnt):
 
 
 def _brute(x, h, cap=512):
-    nbr = np.empty((x.shape[0], cap), np.int32)
+    nbr = np.empty((x.shape[0], cap), INDEX)
     cnt = np.zeros(x.shape[0], np.int32)
     brute_force_neighbors(x, h, nbr, cnt)
     return _sets(nbr, cnt)
@@ -46,7 +46,7 @@ def _hashed(x, h, n_h=None, reorder=False, cap=512):
     order = np.empty(n, np.int64)
     compute_keys(x, 1.0 / h, n_h, keys)
     counting_sort(keys, start, order)
-    nbr = np.empty((n, cap), np.int32)
+    nbr = np.empty((n, cap), INDEX)
     cnt = np.zeros(n, np.int32)
     over = np.zeros(1, np.int64)
     if reorder:
