@@ -257,14 +257,18 @@ class FluidSolver:
             gather_rows(arr, order, self._s3)
             setattr(s, name, self._s3)
             self._s3 = arr
-        for arr3 in [self.a_prev] + [a for a in self.extra_arrays if a.ndim == 2]:
+        # the Leapfrog's previous acceleration only where a Leapfrog reads it (DFSPH integrates
+        # by symplectic Euler): a (n, 3) permute is 0.5-0.9 ms of the peer dam break's step
+        leapfrog = self.params.integrator == "leapfrog" and self.params.preset != "dfsph"
+        for arr3 in ([self.a_prev] if leapfrog else []) + [a for a in self.extra_arrays
+                                                          if a.ndim == 2]:
             permute_rows(arr3, order, self._s3)
         for arr in [s.rho, s.p] + [a for a in self.extra_arrays if a.ndim == 1]:
             permute(arr, order, self._s1)
         gather(s.ids, order, self._si)
         s.ids, self._si = self._si, s.ids
         if self.walls.count:
-            self.walls.reorder(order, self._s1, self._s3)
+            self.walls.reorder(order)
 
     def density(self):
         """Summation density (with self and walls) into ``state.rho``, over the lists built."""

@@ -47,7 +47,6 @@ from numba import njit, prange
 
 from .density import DENSITY_KERNEL, density_w
 from .kernels import wall_table_signed
-from .neighbors import permute, permute_rows
 
 FAR = 1.0e30
 
@@ -77,6 +76,7 @@ class WallData:
         self.rows = n_colliders  # M: the rows in use (the first M of the storage)
 
     def _allocate(self, rows: int, n_particles: int):
+        self._spare = None  # the reorder's second storage (``reorder``), made when first needed
         self._d = np.full((rows, n_particles), FAR)
         self._ds = np.full((rows, n_particles), FAR)  # SPH (equivalent-plane) distance
         self._g = np.zeros((rows, n_particles, 3))  # grad ds (= n on flat faces)
@@ -112,13 +112,22 @@ class WallData:
         k = int(self.row[ci])
         return self._d[k] if k >= 0 else np.full(self._d.shape[1], FAR)
 
-    def reorder(self, order, scratch_d, scratch_v3):
-        """Put every per-particle row into ``order`` (the particles' new order)."""
-        for c in range(self.count):
-            for arr in (self.d[c], self.ds[c]):
-                permute(arr, order, scratch_d)
-            for arr in (self.n[c], self.g[c], self.v[c]):
-                permute_rows(arr, order, scratch_v3)
+    def reorder(self, order):
+        """Put every per-particle row into ``order`` (the particles' new order): one pass
+        gathers the rows in use into a spare storage of the same shape, which then takes the
+        storage's place (no copy back; the spare holds 88 more bytes a particle per near
+        collider). Measured on the peer dam break's state at t = 0.35 s (125k particles, one
+        collider, 2 threads): see the README, "The walls' reorder"."""
+        if self.rows == 0:
+            return
+        if self._spare is None or self._spare[0].shape != self._d.shape:
+            self._spare = tuple(np.zeros_like(a) for a in (self._d, self._ds, self._g,
+                                                           self._n, self._v))
+        sd, sds, sg, sn, sv = self._spare
+        gather_walls(self._d, self._ds, self._g, self._n, self._v, order, self.rows,
+                     sd, sds, sg, sn, sv)
+        self._spare = (self._d, self._ds, self._g, self._n, self._v)
+        self._d, self._ds, self._g, self._n, self._v = sd, sds, sg, sn, sv
 
     def resize(self, n_colliders: int, n_particles: int):
         """For ``n_colliders`` colliders and ``n_particles`` particles, no row yet (every answer
@@ -127,6 +136,21 @@ class WallData:
         self._allocate(0, n_particles)
         self.row = np.full(n_colliders, -1)
         self.rows = 0
+
+
+@njit(parallel=True, cache=True)
+def gather_walls(d, ds, g, n, v, order, rows, out_d, out_ds, out_g, out_n, out_v):
+    """``out[c, i] = arr[c, order[i]]`` for the first ``rows`` rows of each wall array, all
+    in one pass (``WallData.reorder``)."""
+    for i in prange(order.shape[0]):
+        j = order[i]
+        for c in range(rows):
+            out_d[c, i] = d[c, j]
+            out_ds[c, i] = ds[c, j]
+            for e in range(3):
+                out_g[c, i, e] = g[c, j, e]
+                out_n[c, i, e] = n[c, j, e]
+                out_v[c, i, e] = v[c, j, e]
 
 
 @njit(cache=True, fastmath=True, inline="always")

@@ -206,3 +206,10 @@ def test_solver_reorder_permutes_every_per_particle_array_alike():
         want = before[k][:, order] if k in ("d", "ds", "g", "n", "wv") else before[k][order]
         assert np.array_equal(a, want), k
     assert np.array_equal(s.ids, ids[order])
+    # DFSPH integrates by symplectic Euler: no Leapfrog reads a_prev, which stays as it was
+    Q = FluidParams.from_preset("dfsph", spacing=0.02, height=0.2)
+    g = FluidSolver(Q, FluidState.from_positions(x, Q.rest_density * 0.02**3, Q.rest_density))
+    g.a_prev[...] = rng.normal(size=g.a_prev.shape)
+    kept = g.a_prev.copy()
+    g.reorder(order)
+    assert np.array_equal(g.a_prev, kept) and not np.array_equal(g.state.x, x)
