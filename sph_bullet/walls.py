@@ -86,7 +86,8 @@ class WallData:
     def reserve(self, rows: int, n_particles: int):
         """Storage for at least ``rows`` rows of ``n_particles`` before a query fills them
         (their contents are then void); storage over twice that is given back, so the memory
-        follows the colliders near the water (88 bytes a particle each), not all of them."""
+        follows the colliders near the water (88 bytes a particle each, twice that once a reorder
+        has made its spare), not all of them."""
         have = self._d.shape[0]
         if have < rows or have > 2 * rows + 1 or self._d.shape[1] != n_particles:
             self._allocate(rows, n_particles)

@@ -166,6 +166,9 @@ def test_cell_flags_shortcuts_give_the_general_lookup(urdf):
         sp = 0.02
         cs = ColliderSet(client, sp / 2, 2 * sp, contact=sp / 4)
         c = cs.load(f"urdf/{urdf}", scale=0.5 if urdf == "box_tank.urdf" else 1.0)
+        # the node arrays are stored x fastest, the particles' cell order (``x_fastest``)
+        assert c.dist.strides[0] == c.dist.itemsize == c.flags.strides[0] * 4
+        assert c.normal.strides[:2] == (12, 12 * c.normal.shape[0])
         flags = c.flags.copy()
         again = ColliderSet(client, sp / 2, 2 * sp, contact=sp / 4).load(
             f"urdf/{urdf}", scale=0.5 if urdf == "box_tank.urdf" else 1.0)
