@@ -76,8 +76,8 @@ LOOKUP_CHUNK = 1024  # particles per scheduling chunk of the grid lookup
 
 
 def x_fastest(a: np.ndarray) -> np.ndarray:
-    """``a`` (nx, ny, nz[, 3]) indexed as before, stored with x fastest (then the components
-    of a vector node, then y, then z): a copy whose memory follows the particles' cell order
+    """``a`` (nx, ny, nz[, 3]) indexed as before, stored with x fastest (after a vector node's
+    three components; then y, then z): a copy whose memory follows the particles' cell order
     (x fastest along rows of cells), so the particles of a row read the grid's node lines
     one after the other. With z fastest, the lookup of the peer dam break's tank (125k
     particles, 8M nodes) took 2.75 against 2.27 ms alone, with the same answers."""

@@ -95,8 +95,8 @@ def viscosity_lap(r, h):
 # particles, 2 threads), now as polynomials of ``a = max(1 - q, 0)`` and ``b = max(1/2 - q, 0)``,
 # which vanish past their piece, so no comparison is left at all. The selects' masks cost
 # their conversions in every pair (the cubic spline is ``2 a^3 - 8 b^3``: on each piece it is
-# the polynomial above; measured on DFSPH's first pass, 125k particles, 2 threads: 17.2 -> 14.7
-# ms; results equal to round-off, tested against the piecewise form).
+# the polynomial above; measured on DFSPH's first pass, 125k particles, 2 threads: 17.2 ->
+# 14.3-14.7 ms; results equal to round-off, tested against the piecewise form).
 @njit(cache=True, fastmath=True, inline="always")
 def cubic(r, h):
     """``8/(pi h^3) (2 a^3 - 8 b^3)``, ``a = max(1 - q, 0)``, ``b = max(1/2 - q, 0)``."""
