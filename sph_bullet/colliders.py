@@ -75,15 +75,15 @@ def check_urdf(path: str, where: str) -> None:
 LOOKUP_CHUNK = 1024  # particles per scheduling chunk of the grid lookup
 
 
-def x_fastest(a: np.ndarray) -> np.ndarray:
+def x_fastest(a: np.ndarray, dtype=None) -> np.ndarray:
     """``a`` (nx, ny, nz[, 3]) indexed as before, stored with x fastest (after a vector node's
     three components; then y, then z): a copy whose memory follows the particles' cell order
     (x fastest along rows of cells), so the particles of a row read the grid's node lines
     one after the other. With z fastest, the lookup of the peer dam break's tank (125k
-    particles, 8M nodes) took 2.75 against 2.27 ms alone, with the same answers."""
-    if a.ndim == 3:
-        return np.ascontiguousarray(a.transpose(2, 1, 0)).transpose(2, 1, 0)
-    return np.ascontiguousarray(a.transpose(2, 1, 0, 3)).transpose(2, 1, 0, 3)
+    particles, 8M nodes) took 2.75 against 2.27 ms alone, with the same answers. ``dtype``
+    converts in the same copy."""
+    axes = (2, 1, 0) if a.ndim == 3 else (2, 1, 0, 3)
+    return np.ascontiguousarray(a.transpose(axes), dtype=dtype).transpose(axes)
 
 
 @dataclass
@@ -352,9 +352,9 @@ class ColliderSet:
         # the general lookup's answer beyond the band (margin: it reads float32 nodes)
         beyond = band + 1e-5 * c.cell
         cell_flags(c.dist, c.sdist, c.normal, c.cell, band + c.cell, far, beyond, c.flags)
-        c.dist = x_fastest(c.dist.astype(np.float32))
-        c.sdist = x_fastest(c.sdist.astype(np.float32))
-        c.normal = x_fastest(c.normal.astype(np.float32))
+        c.dist = x_fastest(c.dist, np.float32)
+        c.sdist = x_fastest(c.sdist, np.float32)
+        c.normal = x_fastest(c.normal, np.float32)
         c.flags = x_fastest(c.flags)
 
     def _sample_grid(self, c: Collider, llo, cell: float, dims, band: float):

@@ -581,6 +581,7 @@ class DFSPHSolver:
     """Implicit pressure: divergence and density solves (Bender & Koschier 2015)."""
 
     sound = 0.0  # no acoustic CFL bound: the step is limited by v_max and the force bound
+    integrates = False  # its own kick and drift (symplectic Euler), not ``FluidSolver.integrate``
 
     def __init__(self, params):
         # ``fluid.cfl`` is the Courant number in particle diameters, SPlisHSPlasH's convention:

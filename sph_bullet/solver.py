@@ -142,6 +142,11 @@ class FluidSolver:
                     if params.preset != "seed" and params.viscosity_model == "artificial"
                     and params.alpha > 0 else np.zeros(1))
         self.pressure = SOLVERS[params.preset]()(params)
+        # the Leapfrog's previous acceleration is read (and so reordered) only where the
+        # solver's step goes through ``integrate`` with the Leapfrog (DFSPH integrates itself):
+        # a (n, 3) permute is 0.5-0.9 ms of the peer dam break's step
+        self.reads_a_prev = (params.integrator == "leapfrog"
+                             and getattr(self.pressure, "integrates", True))
         self.dv = np.zeros_like(state.x)
         self.div = np.zeros(state.n)  # the force pass's pair divergence sum (wcsph_forces)
         self.v_walls = np.zeros_like(state.x)  # velocities the walls' viscosity read this step
@@ -257,11 +262,8 @@ class FluidSolver:
             gather_rows(arr, order, self._s3)
             setattr(s, name, self._s3)
             self._s3 = arr
-        # the Leapfrog's previous acceleration only where a Leapfrog reads it (DFSPH integrates
-        # by symplectic Euler): a (n, 3) permute is 0.5-0.9 ms of the peer dam break's step
-        leapfrog = self.params.integrator == "leapfrog" and self.params.preset != "dfsph"
-        for arr3 in ([self.a_prev] if leapfrog else []) + [a for a in self.extra_arrays
-                                                          if a.ndim == 2]:
+        for arr3 in ([self.a_prev] if self.reads_a_prev else []) + [a for a in self.extra_arrays
+                                                                    if a.ndim == 2]:
             permute_rows(arr3, order, self._s3)
         for arr in [s.rho, s.p] + [a for a in self.extra_arrays if a.ndim == 1]:
             permute(arr, order, self._s1)

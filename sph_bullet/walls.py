@@ -117,8 +117,8 @@ class WallData:
         """Put every per-particle row into ``order`` (the particles' new order): one pass
         gathers the rows in use into a spare storage of the same shape, which then takes the
         storage's place (no copy back; the spare holds 88 more bytes a particle per near
-        collider). Measured on the peer dam break's state at t = 0.35 s (125k particles, one
-        collider, 2 threads): see the README, "The walls' reorder"."""
+        collider). With ``a_prev`` left alone for DFSPH, the peer dam break's reorder went
+        from 2.1 to 1.3 ms (125k particles, one collider, 2 threads; README, sixth session)."""
         if self.rows == 0:
             return
         if self._spare is None or self._spare[0].shape != self._d.shape:
