@@ -75,18 +75,6 @@ WARM_START = 0.8
 MIN_DIVERGENCE_ITERATIONS = 1
 
 
-# FUSED_DIVERGENCE: where v_t already meets the divergence tolerance (the first pass's check),
-# the divergence solve's one iteration of the minimum is made in the force pass: one pass over
-# the pairs gives the viscosity at v_t and the velocity change of the stiffness k
-# (``dfsph_forces_apply``), which the kick adds with the warm start's. The viscosity then reads
-# v_t instead of v_t plus that change, a change the solve's own tolerance allows, and the
-# iteration is not checked (as the density solve's last iteration of its minimum). One pass
-# over the pairs less per step where it applies (README, "The divergence iteration in the
-# force pass"). Where v_t is over the tolerance, the solve iterates as before, and the force
-# pass follows it.
-FUSED_DIVERGENCE = True
-
-
 # PAIR_CACHE: the dtype of the per-pair ``V W'(r)/r`` that ``dfsph_begin`` stores for the
 # solves' stiffness and apply passes (positions are fixed until the drift, so it holds for the
 # whole step). Reading it instead of evaluating the kernel saves each pass its square root,
@@ -535,107 +523,6 @@ def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam,
                 acc[i, c] = 0.0
 
 
-@njit(cache=True, fastmath=True, inline="always")
-def _force_apply_pair(x, v, rho, k_in, gw_pair, xi, vi, i, j, k, ri, ki, inv_vol, av, lam,
-                      eta2):
-    """``_force_pair``'s viscosity (3) and ``_apply_pair``'s pressure term (3) of pair (i, j)
-    from one read of x_j and the pair cache."""
-    rx = xi[0] - x[j, 0]
-    ry = xi[1] - x[j, 1]
-    rz = xi[2] - x[j, 2]
-    gw = gw_pair[i, k]
-    vr = (vi[0] - v[j, 0]) * rx + (vi[1] - v[j, 1]) * ry + (vi[2] - v[j, 2]) * rz
-    c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
-        (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
-    e = (ki + k_in[j]) * gw
-    return c * rx, c * ry, c * rz, e * rx, e * ry, e * rz
-
-
-@njit(parallel=True, cache=True, fastmath=True)
-def dfsph_forces_apply(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, k_in, h,
-                       wall_d, wall_n, dphi, dt, a, dv):
-    """The force pass and a divergence iteration's apply in one pass over the pairs
-    (FUSED_DIVERGENCE): ``a`` as ``dfsph_forces`` (at the velocities ``v`` of the pass) and
-    ``dv_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]`` for ``k = k_in``, the
-    velocity change of ``dfsph_apply``, added to ``dv`` (the kick adds it to v: the pass reads
-    the neighbours' v, so it cannot write v). Writes a; adds to dv."""
-    for i in prange(x.shape[0]):
-        xi = (x[i, 0], x[i, 1], x[i, 2])
-        vi = (v[i, 0], v[i, 1], v[i, 2])
-        ri = rho[i]
-        ki = k_in[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        px = 0.0
-        py = 0.0
-        pz = 0.0
-        for k in range(cnt[i]):
-            fx, fy, fz, ex, ey, ez = _force_apply_pair(x, v, rho, k_in, gw_pair, xi, vi, i,
-                                                       nbr[i, k], k, ri, ki, inv_vol, av, lam,
-                                                       eta2)
-            ax += fx
-            ay += fy
-            az += fz
-            px += ex
-            py += ey
-            pz += ez
-        a[i, 0] = ax + g[0]
-        a[i, 1] = ay + g[1]
-        a[i, 2] = az + g[2]
-        _apply_finish(dv, i, px, py, pz, ki, h, wall_d, wall_n, dphi, dt)
-
-
-@njit(parallel=True, cache=True, fastmath=True)
-def dfsph_forces_apply_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam, eta2, g,
-                            k_in, h, wall_d, wall_n, dphi, dt, acc, a, dv):
-    """``dfsph_forces_apply`` over half lists (``acc`` (n, 6)). Writes a; adds to dv."""
-    for q in prange(rows.shape[0] - 1):
-        for i in range(rows[q], rows[q + 1]):
-            xi = (x[i, 0], x[i, 1], x[i, 2])
-            vi = (v[i, 0], v[i, 1], v[i, 2])
-            ri = rho[i]
-            ki = k_in[i]
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-            px = 0.0
-            py = 0.0
-            pz = 0.0
-            own = cnt[i]
-            for k in range(own + one[i]):
-                j = nbr[i, k]
-                fx, fy, fz, ex, ey, ez = _force_apply_pair(x, v, rho, k_in, gw_pair, xi, vi, i,
-                                                           j, k, ri, ki, inv_vol, av, lam, eta2)
-                ax += fx
-                ay += fy
-                az += fz
-                px += ex
-                py += ey
-                pz += ez
-                if k < own:
-                    acc[j, 0] -= fx
-                    acc[j, 1] -= fy
-                    acc[j, 2] -= fz
-                    acc[j, 3] -= ex
-                    acc[j, 4] -= ey
-                    acc[j, 5] -= ez
-            acc[i, 0] += ax
-            acc[i, 1] += ay
-            acc[i, 2] += az
-            acc[i, 3] += px
-            acc[i, 4] += py
-            acc[i, 5] += pz
-        for i in range(rows[q], rows[q + 1]):
-            a[i, 0] = acc[i, 0] + g[0]
-            a[i, 1] = acc[i, 1] + g[1]
-            a[i, 2] = acc[i, 2] + g[2]
-            _apply_finish(dv, i, acc[i, 3], acc[i, 4], acc[i, 5], k_in[i], h, wall_d, wall_n,
-                          dphi, dt)
-            for c in range(6):
-                acc[i, c] = 0.0
-
-
 # The per-particle bookkeeping of a step in parallel passes (they were 16 single-threaded
 # NumPy passes, 2.1 ms of the peer's step); no fastmath, so each gives NumPy's bits.
 @njit(parallel=True, cache=True)
@@ -755,20 +642,10 @@ class DFSPHSolver:
                                self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
                                density_mode, self.k)
 
-    def _pair_cache_forces(self) -> bool:
-        """Whether the force pass reads the pair cache (``dfsph_forces``): not with surface
-        tension or Kelager's viscosity, which keep the WCSPH force pass with p = 0."""
-        P = self.params
-        return P.surface_tension == 0.0 and P.viscosity_model != "kelager"
-
-    def _forces(self, f, dt: float | None = None):
+    def _forces(self, f):
         """Non-pressure accelerations into ``state.a``; the pairs' divergence (times the
         particle volume) into ``f.div``. From the pair cache (``dfsph_forces``), or, with
-        surface tension or Kelager's viscosity, the WCSPH force pass with p = 0.
-
-        ``dt`` (pair cache only; FUSED_DIVERGENCE): the same pass also applies the stiffness
-        ``k`` of a divergence iteration (``dfsph_forces_apply``), whose velocity change goes
-        into ``dv_warm`` for the kick, and gives no divergence."""
+        surface tension or Kelager's viscosity, the WCSPH force pass with p = 0."""
         P, s, G = self.params, f.state, f.grid
         vol = s.mass / P.rest_density
         kind, visc = KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model]
@@ -778,7 +655,7 @@ class DFSPHSolver:
                               P.viscosity / P.rest_density, f.g, P.rest_density, f.walls.ds,
                               f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
             f.div *= vol
-        elif not self._pair_cache_forces():
+        elif P.surface_tension > 0.0 or P.viscosity_model == "kelager":
             wcsph_forces(s.x, s.v, s.rho, self.zero_p, G.nbr, G.cnt, s.mass, P.h, kind, visc,
                          P.alpha, P.c0, P.viscosity / P.rest_density, P.surface_tension,
                          P.surface_threshold, f.g, P.rest_density, f.walls.ds, f.walls.g,
@@ -787,17 +664,7 @@ class DFSPHSolver:
         else:
             av, lam, eta2 = viscosity_coefficients(visc, s.mass, P.h, P.alpha, P.c0,
                                                    P.viscosity / P.rest_density)
-            w = f.walls
-            if dt is not None and G.half:
-                dfsph_forces_apply_half(s.x, s.v, s.rho, G.hnbr, G.hcnt, G.hone, G.rows,
-                                        self.gw_pair, 1.0 / vol, av, lam, eta2, f.g, self.k,
-                                        P.h, w.ds, w.g, f.dphi, dt, G.scatter(6), s.a,
-                                        self.dv_warm)
-            elif dt is not None:
-                dfsph_forces_apply(s.x, s.v, s.rho, G.nbr, G.cnt, self.gw_pair, 1.0 / vol, av,
-                                   lam, eta2, f.g, self.k, P.h, w.ds, w.g, f.dphi, dt, s.a,
-                                   self.dv_warm)
-            elif G.half:
+            if G.half:
                 dfsph_forces_half(s.x, s.v, s.rho, G.hnbr, G.hcnt, G.hone, G.rows, self.gw_pair,
                                   1.0 / vol, av, lam, eta2, f.g, G.scatter(4), s.a, f.div)
             else:
@@ -810,18 +677,10 @@ class DFSPHSolver:
         """Iterate the divergence solve from the stiffness ``k`` and error ``err`` of the
         step's first pass: at least MIN_DIVERGENCE_ITERATIONS, then until ``err`` meets the
         tolerance. The check after the first iteration is the force pass's divergence (the
-        forces are then done); later checks are stiffness passes. Where v_t meets the
-        tolerance already, the one iteration of the minimum is made in the force pass itself
-        and not checked (FUSED_DIVERGENCE). Returns (iterations, whether ``state.a`` holds
-        the step's forces)."""
+        forces are then done); later checks are stiffness passes. Returns (iterations,
+        whether ``state.a`` holds the forces at the final velocities)."""
         P, s, t = self.params, f.state, f.timer
         tol = P.divergence_tolerance / dt
-        if (FUSED_DIVERGENCE and err <= tol and MIN_DIVERGENCE_ITERATIONS == 1
-                and P.max_iterations >= 1 and self._pair_cache_forces()):
-            with t("forces"):
-                self._forces(f, dt)
-            accumulate(self.k_acc, self.k)
-            return 1, True
         it = 0
         fresh = False
         while not ((err <= tol and it >= MIN_DIVERGENCE_ITERATIONS)

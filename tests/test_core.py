@@ -6,7 +6,7 @@ import pytest
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
 from sph_bullet.params import ConfigError
 from sph_bullet.density import DENSITY_KERNEL, summation_density
-from sph_bullet.forces import VISC_MODEL, seed_forces, viscosity_coefficients, wcsph_forces
+from sph_bullet.forces import VISC_MODEL, seed_forces, wcsph_forces
 from sph_bullet.kernels import KERNEL_NAMES
 
 S = 0.02
@@ -255,54 +255,6 @@ def test_dfsph_divergence_solve_makes_its_minimum_then_iterates_while_over_toler
     sim.close()
 
 
-def test_dfsph_divergence_iteration_in_the_force_pass_changes_the_step_by_its_tolerance(
-        monkeypatch):
-    """FUSED_DIVERGENCE: where v_t meets the divergence tolerance (the tank after five steps),
-    the step makes its one divergence iteration inside the force pass (called once, and no
-    separate apply before the density solve), and its velocities differ from the separate
-    passes' (the viscosity reads v_t) by under a tenth of what that iteration changes."""
-    import sph_bullet.dfsph as dfsph
-    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
-    names = ("x", "v", "a", "rho", "p", "ids")  # a step reorders them all alike
-    saved, dt = {k: getattr(s, k).copy() for k in names}, 1e-3
-    calls = {"fused": 0, "apply": 0}
-
-    def counted(name, fn):
-        def wrapper(*args):
-            calls[name] += 1
-            return fn(*args)
-        return wrapper
-
-    monkeypatch.setattr(dfsph, "dfsph_forces_apply", counted("fused", dfsph.dfsph_forces_apply))
-    monkeypatch.setattr(dfsph, "dfsph_apply", counted("apply", dfsph.dfsph_apply))
-
-    def step(fused):
-        monkeypatch.setattr(dfsph, "FUSED_DIVERGENCE", fused)
-        calls.update(fused=0, apply=0)
-        for k in names:
-            getattr(s, k)[:] = saved[k]
-        sim.colliders.query(s.x, sim.walls)
-        f.neighbors()
-        f.step(dt)
-        ids = np.argsort(s.ids)
-        return s.x[ids].copy(), s.v[ids].copy(), dict(calls), f.pressure.iterations_density
-
-    x_sep, v_sep, c_sep, it_sep = step(False)
-    x_fus, v_fus, c_fus, it_fus = step(True)
-    assert f.pressure.iterations_divergence == 1
-    assert c_sep == {"fused": 0, "apply": 1 + it_sep}
-    assert c_fus == {"fused": 1, "apply": it_fus}
-    monkeypatch.setattr(dfsph, "MIN_DIVERGENCE_ITERATIONS", 0)
-    x_no, v_no, _, _ = step(False)  # no divergence iteration at all
-    # measured: the iteration changes v by up to 4.2e-3 m/s, the step by 2.7e-2; the fused
-    # step differs from the separate passes by 2.3e-4 (the viscosity's input)
-    iteration = np.abs(v_sep - v_no).max()
-    assert iteration > 1e-3
-    assert 0.0 < np.abs(v_fus - v_sep).max() <= 0.1 * iteration
-    assert np.abs(x_fus - x_sep).max() <= 0.1 * iteration * dt * 1.0001
-    sim.close()
-
-
 @pytest.mark.parametrize("least", [0, 1, 2, 3])
 def test_dfsph_density_solve_makes_its_minimum_then_iterates_while_over_tolerance(least):
     """``fluid.min_density_iterations``: exactly the minimum where the tolerance (0.1%) is met
@@ -426,55 +378,6 @@ def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
     assert np.abs(visc_ref).max() > 0.1  # the viscosity is not trivially zero here
     assert np.abs(a - a_ref).max() < 1e-5 * np.abs(visc_ref).max()
     assert np.abs(div - vol * div_ref).max() < 1e-5 * np.abs(vol * div_ref).max()
-    sim.close()
-
-
-@pytest.mark.parametrize("half", [False, True])
-def test_dfsph_force_pass_with_the_divergence_apply_equals_the_two_passes(half):
-    """dfsph_forces_apply(_half) (FUSED_DIVERGENCE): the accelerations of dfsph_forces and,
-    added to dv, the velocity change dfsph_apply makes (a stiffness on every particle, at a
-    tank's walls, so the walls' 2 k grad Phi term counts), to round-off."""
-    from sph_bullet import dfsph as D
-    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(viscosity=0.05)
-    rng = np.random.default_rng(2)
-    s.v[:] += rng.normal(0.0, 0.05, (n, 3))
-    k = rng.uniform(0.0, 50.0, n)
-    if half:
-        f.half_pairs = True
-        f.neighbors(rebuild=True)
-    G, dt = f.grid, 1e-3
-    assert G.half == half
-    nbr, cnt = (G.hnbr, G.hcnt) if half else (G.nbr, G.cnt)
-    gw = np.zeros(nbr.shape, np.float32)
-    zeros = [np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3))]
-    if half:
-        D.dfsph_begin_half(s.x, s.v, nbr, cnt, G.hone, G.rows, s.mass, vol, P.h, kind,
-                           P.rest_density, w.ds, w.g, f.phi, f.dphi, np.zeros(n), dt,
-                           np.zeros((n, 9)), *zeros, gw)
-    else:
-        D.dfsph_begin(s.x, s.v, nbr, cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds, w.g,
-                      f.phi, f.dphi, np.zeros(n), dt, *zeros, gw)
-    av, lam, eta2 = viscosity_coefficients(VISC_MODEL["artificial"], s.mass, P.h, P.alpha,
-                                           P.c0, P.viscosity / P.rest_density)
-    a_ref, div, v = np.zeros((n, 3)), np.zeros(n), s.v.copy()
-    a, dv = np.zeros((n, 3)), np.full((n, 3), 0.25)  # dv is added to
-    if half:
-        lists = (G.hnbr, G.hcnt, G.hone, G.rows)
-        D.dfsph_forces_half(s.x, s.v, s.rho, *lists, gw, 1.0 / vol, av, lam, eta2, f.g,
-                            np.zeros((n, 4)), a_ref, div)
-        D.dfsph_apply_half(s.x, v, *lists, gw, P.h, k, w.ds, w.g, f.dphi, dt, np.zeros((n, 3)))
-        D.dfsph_forces_apply_half(s.x, s.v, s.rho, *lists, gw, 1.0 / vol, av, lam, eta2, f.g, k,
-                                  P.h, w.ds, w.g, f.dphi, dt, np.zeros((n, 6)), a, dv)
-    else:
-        D.dfsph_forces(s.x, s.v, s.rho, nbr, cnt, gw, 1.0 / vol, av, lam, eta2, f.g, a_ref, div)
-        D.dfsph_apply(s.x, v, nbr, cnt, gw, P.h, k, w.ds, w.g, f.dphi, dt)
-        D.dfsph_forces_apply(s.x, s.v, s.rho, nbr, cnt, gw, 1.0 / vol, av, lam, eta2, f.g, k,
-                             P.h, w.ds, w.g, f.dphi, dt, a, dv)
-    assert np.abs(w.ds).min() < P.h  # particles at the walls
-    change = v - s.v
-    assert np.abs(change).max() > 1e-3 and np.abs(a_ref - f.g).max() > 0.1
-    assert np.abs(a - a_ref).max() <= 1e-12 * np.abs(a_ref).max()
-    assert np.abs(dv - 0.25 - change).max() <= 1e-9 * np.abs(change).max()
     sim.close()
 
 
