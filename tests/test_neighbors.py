@@ -213,3 +213,32 @@ def test_solver_reorder_permutes_every_per_particle_array_alike():
     kept = g.a_prev.copy()
     g.reorder(order)
     assert np.array_equal(g.a_prev, kept) and not np.array_equal(g.state.x, x)
+
+
+def test_wall_reorder_moves_the_vectors_of_the_particles_near_a_wall_only():
+    """``WallData.reorder`` (``walls.gather_walls``): d and ds of every particle go into the
+    new order, the vectors g, n, v of those near the collider (d or ds below FAR) too; those of
+    a far particle, which nothing reads, are not gathered (the spare's old values stay)."""
+    from sph_bullet.walls import FAR, WallData
+    n = 3000
+    rng = np.random.default_rng(6)
+    w = WallData(2, n)
+    for arr in (w.d, w.ds, w.g, w.n, w.v):
+        arr[...] = rng.normal(size=arr.shape)
+    far = rng.uniform(size=(2, n)) < 0.7
+    w.d[far] = FAR
+    w.ds[far] = FAR
+    only_ds = (~far) & (rng.uniform(size=(2, n)) < 0.2)
+    w.d[only_ds] = FAR  # near through ds alone: still near
+    before = [a.copy() for a in (w.d, w.ds, w.g, w.n, w.v)]
+    order = rng.permutation(n)
+    w.reorder(np.arange(n))  # the spare is made here (zeros), and takes the storage's place
+    w.reorder(np.arange(n))  # back to the first storage; the spare has zeros at far particles
+    w.reorder(order)
+    assert np.array_equal(w.d, before[0][:, order]) and np.array_equal(w.ds, before[1][:, order])
+    near = ~far[:, order]
+    stale = 0
+    for got, was in zip((w.g, w.n, w.v), before[2:]):
+        assert np.array_equal(got[near], was[:, order][near])
+        stale += int((got[~near] != was[:, order][~near]).any(axis=-1).sum())
+    assert stale > 0.5 * (~near).sum()  # the far particles' vectors were left alone
