@@ -87,6 +87,32 @@ def test_peer_benchmark_sets_fluid_keys_and_refuses_unknown_ones(capsys):
         peer_dam_break.main(args + ["--set", "min_density_iteration=1"])
     assert e.value.code == 2 and "fluid.min_density_iteration" in capsys.readouterr().err
 
+def test_peer_kernel_times_repeat_one_state_and_put_the_kernels_back(capsys):
+    """``benchmarks/peer_kernels.py`` (a coarse peer state): every repeat starts from the same
+    state, so each makes the same kernel calls (DFSPH's first pass and the neighbour build
+    once a step, the applies as the solves need); afterwards the modules hold their Numba
+    dispatchers again; an unknown ``--set`` key is a usage error naming it."""
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import peer_kernels
+    from sph_bullet import dfsph, neighbors
+    r = peer_kernels.measure("dfsph", at=0.05, steps=3, repeats=2, spacing=0.1)
+    assert r["particles"] == 1000 and len(r["repeats"]) == 2
+    calls = [{k: v["calls"] for k, v in rep["kernels"].items()} for rep in r["repeats"]]
+    assert calls[0] == calls[1]
+    assert calls[0]["dfsph_begin_half"] == calls[0]["build_half_list_dense"] == 1.0
+    assert calls[0]["dfsph_apply_half"] >= 2.0  # a divergence and a density iteration a step
+    assert all(rep["step_ms"] > 0 for rep in r["repeats"])
+    assert isinstance(dfsph.dfsph_begin_half, CPUDispatcher)
+    assert isinstance(neighbors.build_half_list_dense, CPUDispatcher)
+    with pytest.raises(SystemExit) as e:
+        peer_kernels.main(["--spacing", "0.1", "--at", "0", "--steps", "1", "--set",
+                           "min_density_iteration=1"])
+    assert e.value.code == 2 and "fluid.min_density_iteration" in capsys.readouterr().err
+
+
 def test_collisions_cached_mode_queries_pybullet_less():
     rows = bench.collisions(os.path.join(ROOT, "scenes", "obstacles.toml"), steps=2)
     by = {r["mode"]: r for r in rows}
