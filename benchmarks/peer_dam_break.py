@@ -90,6 +90,21 @@ def run(preset: str, duration: float, spacing: float | None = None, half: bool =
     return out
 
 
+def fluid_sets(ap: argparse.ArgumentParser, items: list[str]) -> dict:
+    """The ``--set KEY=VALUE`` items as ``[fluid]`` keys, each value read as TOML; a malformed
+    item is a usage error (``ap.error``: exit 2) naming it."""
+    fluid = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            fluid[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            ap.error(f"--set {item!r}: give KEY=VALUE with a TOML value")
+        if not sep:
+            ap.error(f"--set {item!r}: give KEY=VALUE")
+    return fluid
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default="dfsph,wcsph,seed")
@@ -103,15 +118,7 @@ def main(argv=None):
                     help="a [fluid] key of the scene, its value in TOML (repeatable)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    fluid = {}
-    for item in a.set:
-        key, sep, value = item.partition("=")
-        try:
-            fluid[key.strip()] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            ap.error(f"--set {item!r}: give KEY=VALUE with a TOML value")
-        if not sep:
-            ap.error(f"--set {item!r}: give KEY=VALUE")
+    fluid = fluid_sets(ap, a.set)
     rows = []
     for preset in a.presets.split(","):
         try:

@@ -22,7 +22,6 @@ import json
 import os
 import sys
 import time
-import tomllib
 from collections import defaultdict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -31,7 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from numba.core.registry import CPUDispatcher  # noqa: E402
 
-from peer_dam_break import scene_for  # noqa: E402
+from peer_dam_break import fluid_sets, scene_for  # noqa: E402
 from sph_bullet import checkpoint  # noqa: E402
 from sph_bullet.params import ConfigError  # noqa: E402
 from sph_bullet.simulation import Simulation  # noqa: E402
@@ -119,17 +118,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.steps < 1 or a.repeats < 1 or a.at < 0:
         ap.error("--steps and --repeats must be at least 1, --at at least 0")
-    fluid = {}
-    for item in a.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            ap.error(f"--set {item!r}: give KEY=VALUE")
-        try:
-            fluid[key.strip()] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            ap.error(f"--set {item!r}: give KEY=VALUE with a TOML value")
     try:
-        r = measure(a.preset, a.at, a.steps, a.repeats, a.spacing, fluid)
+        r = measure(a.preset, a.at, a.steps, a.repeats, a.spacing, fluid_sets(ap, a.set))
     except ConfigError as e:
         ap.error(str(e))
     for k, rep in enumerate(r["repeats"]):
