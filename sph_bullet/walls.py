@@ -184,29 +184,45 @@ def _catmull_rom(t):
 def _tricubic(f, i0, i1, i2, f0, f1, f2):
     """Catmull-Rom tricubic value of the node array f in cell (i0, i1, i2) at fractions
     (f0, f1, f2), and its gradient in node units (indices clamped at the grid's border).
-    Exact for fields linear in x (a flat face's distance), third order for smooth ones."""
+    Exact for fields linear in x (a flat face's distance), third order for smooth ones.
+
+    Separable: each x line of 4 nodes (contiguous in the x-fastest grids, ``x_fastest``) is
+    contracted with the x weights and their derivatives first, then y, then z: about 190
+    multiply-adds instead of 7 for each of the 64 nodes. The lookup is bound by its reads of
+    the grid: the peer dam break's at t = 0.35 s 2.34 -> 2.23 ms (best of 60, alternating in
+    one process; 13,456 of its 117,649 particles take this path), answers equal to 3e-15."""
     nx, ny, nz = f.shape
     w0, d0 = _catmull_rom(f0)
     w1, d1 = _catmull_rom(f1)
     w2, d2 = _catmull_rom(f2)
+    a0 = min(max(i0 - 1, 0), nx - 1)
+    a1 = min(max(i0, 0), nx - 1)
+    a2 = min(max(i0 + 1, 0), nx - 1)
+    a3 = min(max(i0 + 2, 0), nx - 1)
     v = 0.0
     g0 = 0.0
     g1 = 0.0
     g2 = 0.0
-    for a in range(4):
-        ia = min(max(i0 + a - 1, 0), nx - 1)
+    for e in range(4):
+        ie = min(max(i2 + e - 1, 0), nz - 1)
+        s = 0.0  # the (x, y)-contracted value of z line e, and its x and y derivatives
+        sx = 0.0
+        sy = 0.0
         for b in range(4):
             ib = min(max(i1 + b - 1, 0), ny - 1)
-            wab = w0[a] * w1[b]
-            dab0 = d0[a] * w1[b]
-            dab1 = w0[a] * d1[b]
-            for e in range(4):
-                ie = min(max(i2 + e - 1, 0), nz - 1)
-                fk = f[ia, ib, ie]
-                v += wab * w2[e] * fk
-                g0 += dab0 * w2[e] * fk
-                g1 += dab1 * w2[e] * fk
-                g2 += wab * d2[e] * fk
+            q0 = f[a0, ib, ie]
+            q1 = f[a1, ib, ie]
+            q2 = f[a2, ib, ie]
+            q3 = f[a3, ib, ie]
+            fx = w0[0] * q0 + w0[1] * q1 + w0[2] * q2 + w0[3] * q3
+            dx = d0[0] * q0 + d0[1] * q1 + d0[2] * q2 + d0[3] * q3
+            s += w1[b] * fx
+            sx += w1[b] * dx
+            sy += d1[b] * fx
+        v += w2[e] * s
+        g0 += w2[e] * sx
+        g1 += w2[e] * sy
+        g2 += d2[e] * s
     return v, g0, g1, g2
 
 

@@ -35,7 +35,7 @@ def test_every_shipped_scene_runs(scene, capsys):
 
 def test_peer_scene_parses_with_its_size():
     sc = load_scene(os.path.join(ROOT, "scenes", "peer_dam_break.toml"))
-    assert sc.n_particles == 125_000 and sc.fluid.preset == "dfsph"
+    assert sc.n_particles == 117_649 and sc.fluid.preset == "dfsph"  # 49^3, as SPlisHSPlasH
 
 
 def test_recording_reads_back_what_was_simulated(tmp_path, capsys):

@@ -231,3 +231,36 @@ def test_cells_the_general_lookup_answers_beyond_the_band_are_far():
         assert (slow.d[0] >= 1e29).all() and (slow.ds[0] >= 1e29).all()
     finally:
         pb.disconnect(client)
+
+
+def test_tricubic_is_the_catmull_rom_triple_sum_with_clamped_borders():
+    """``walls._tricubic`` (separable) against the triple sum of the 64 nodes' weights
+    (Catmull-Rom in each axis, node indices clamped at the grid's border), value and
+    gradient, in the x-fastest storage the colliders use; exact on a linear field."""
+    from sph_bullet.colliders import x_fastest
+    from sph_bullet.walls import _catmull_rom, _tricubic
+    rng = np.random.default_rng(3)
+    shape = (7, 6, 5)
+    f = x_fastest(rng.normal(size=shape), np.float32)
+    for _ in range(60):
+        i = [int(rng.integers(0, n - 1)) for n in shape]
+        t = rng.uniform(0.0, 1.0, 3)
+        w = [_catmull_rom(t[k]) for k in range(3)]
+        ref = np.zeros(4)
+        for a in range(4):
+            for b in range(4):
+                for e in range(4):
+                    fk = f[min(max(i[0] + a - 1, 0), shape[0] - 1),
+                           min(max(i[1] + b - 1, 0), shape[1] - 1),
+                           min(max(i[2] + e - 1, 0), shape[2] - 1)]
+                    ref += fk * np.array([
+                        w[0][0][a] * w[1][0][b] * w[2][0][e], w[0][1][a] * w[1][0][b] * w[2][0][e],
+                        w[0][0][a] * w[1][1][b] * w[2][0][e], w[0][0][a] * w[1][0][b] * w[2][1][e]])
+        got = np.array(_tricubic(f, i[0], i[1], i[2], t[0], t[1], t[2]))
+        assert np.abs(got - ref).max() < 1e-12 * max(1.0, np.abs(ref).max())
+    # a linear field away from the border: value and gradient (node units) exact
+    g = np.indices(shape).astype(np.float64)
+    lin = x_fastest(0.5 + 0.3 * g[0] - 0.2 * g[1] + 0.7 * g[2])
+    v, g0, g1, g2 = _tricubic(lin, 2, 2, 1, 0.25, 0.5, 0.75)
+    assert v == pytest.approx(0.5 + 0.3 * 2.25 - 0.2 * 2.5 + 0.7 * 1.75, abs=1e-12)
+    assert (g0, g1, g2) == pytest.approx((0.3, -0.2, 0.7), abs=1e-12)
