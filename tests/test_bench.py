@@ -99,7 +99,7 @@ def test_peer_kernel_times_repeat_one_state_and_put_the_kernels_back(capsys):
     import peer_kernels
     from sph_bullet import dfsph, neighbors
     r = peer_kernels.measure("dfsph", at=0.05, steps=3, repeats=2, spacing=0.1)
-    assert r["particles"] == 1000 and len(r["repeats"]) == 2
+    assert r["particles"] == 9 ** 3 and len(r["repeats"]) == 2  # the 0.98 m block at 0.1 m
     calls = [{k: v["calls"] for k, v in rep["kernels"].items()} for rep in r["repeats"]]
     assert calls[0] == calls[1]
     assert calls[0]["dfsph_begin_half"] == calls[0]["build_half_list_dense"] == 1.0
