@@ -58,7 +58,8 @@ import numpy as np
 from numba import njit, prange
 
 from .forces import VISC_MODEL, viscosity_coefficients, wcsph_forces, wcsph_forces_half
-from .kernels import KERNEL_NAMES, accurate_dwdr, accurate_w, pair_r, table_lookup
+from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, KERNEL_WENDLAND, accurate_dwdr,
+                      accurate_w, pair_r, table_lookup)
 
 
 # The warm start applies this share of the last step's stiffness: measured on the peer dam
@@ -191,47 +192,6 @@ def _apply_finish(v, i, ax, ay, az, ki, h, wall_d, wall_n, dphi, dt):
     v[i, 2] -= dt * az
 
 
-@njit(parallel=True, cache=True, fastmath=True)
-def dfsph_begin(x, v, nbr, cnt, m, vol, h, kind, rho0, wall_d, wall_n, phi, dphi, k_warm, dt,
-                rho, alpha, div, dv_warm, gw_pair):
-    """The step's first pass over the pairs, at x_t and v_t: density (with self and walls),
-    ``alpha = 1 / D`` (module doc), the pairs' part of the divergence ``div`` (the walls' is
-    added by ``dfsph_stiffness_from``) and the warm start's velocity change
-    ``dv_warm = -dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]`` for ``k = k_warm``
-    (zeros: none). Writes rho, alpha, div, dv_warm, and the pair cache ``gw_pair[i, k] =
-    V W'(r)/r`` of pair (i, nbr[i, k]) (so ``V grad W_ij = gw_pair[i, k] (x_i - x_j)``; float32
-    or float64, the caller's array decides) for the solves' passes (PAIR_CACHE)."""
-    tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
-    for i in prange(x.shape[0]):
-        xi = (x[i, 0], x[i, 1], x[i, 2])
-        vi = (v[i, 0], v[i, 1], v[i, 2])
-        ki = k_warm[i]
-        w = 0.0
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        sq = 0.0
-        dv = 0.0
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        for k in range(cnt[i]):
-            wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k], ki, vol,
-                                                         h, kind, tiny2)
-            gw_pair[i, k] = gw
-            w += wij
-            sx += gx
-            sy += gy
-            sz += gz
-            sq += g2
-            dv += d
-            ax += kk * gx
-            ay += kk * gy
-            az += kk * gz
-        _begin_finish(i, w, sx, sy, sz, sq, dv, ax, ay, az, ki, m, h, rho0, wall_d, wall_n, phi,
-                      dphi, dt, rho, alpha, div, dv_warm)
-
-
 @njit(cache=True, fastmath=True, inline="always")
 def _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i):
     """The walls' part of particle i's divergence, ``sum_c Phi'(d) (v_i - v_wall).g``."""
@@ -345,18 +305,23 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
 # and pressure terms.
 
 
-@njit(parallel=True, cache=True, fastmath=True)
-def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, wall_n, phi,
-                     dphi, k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
-    """``dfsph_begin`` over half lists (``acc`` (n, 9)); the self pair adds ``W(0)``.
+def _first_passes(KIND):
+    """``(dfsph_begin, dfsph_begin_half)`` for the kernel ``KIND`` (``kernels.KERNEL_NAMES``),
+    which the compiled code holds as a constant (KERNEL_CONSTANT); ``first_pass`` picks them."""
 
-    A row takes two loops (``forces`` SPLIT_ROWS): the pair terms into i's sums and a row buffer, which
-    vectorises as the full-list pass does, then j's shares from the buffer."""
-    w0 = accurate_w(kind, 0.0, h)
-    tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
-    for q in prange(rows.shape[0] - 1):
-        b = np.empty((7, nbr.shape[1]))  # the row's W, V grad W, |V grad W|^2, div, k_i + k_j
-        for i in range(rows[q], rows[q + 1]):
+    @njit(parallel=True, cache=True, fastmath=True)
+    def dfsph_begin(x, v, nbr, cnt, m, vol, h, rho0, wall_d, wall_n, phi, dphi, k_warm, dt,
+                    rho, alpha, div, dv_warm, gw_pair):
+        """The step's first pass over the pairs, at x_t and v_t: density (with self and walls),
+        ``alpha = 1 / D`` (module doc), the pairs' part of the divergence ``div`` (the walls' is
+        added by ``dfsph_stiffness_from``) and the warm start's velocity change
+        ``dv_warm = -dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i]`` for ``k = k_warm``
+        (zeros: none). Writes rho, alpha, div, dv_warm, and the pair cache ``gw_pair[i, k] =
+        V W'(r)/r`` of pair (i, nbr[i, k]) (so ``V grad W_ij = gw_pair[i, k] (x_i - x_j)``; float32
+        or float64, the caller's array decides) for the solves' passes (PAIR_CACHE)."""
+        kind = KIND
+        tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
+        for i in prange(x.shape[0]):
             xi = (x[i, 0], x[i, 1], x[i, 2])
             vi = (v[i, 0], v[i, 1], v[i, 2])
             ki = k_warm[i]
@@ -369,8 +334,7 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
             ax = 0.0
             ay = 0.0
             az = 0.0
-            own = cnt[i]
-            for k in range(own + one[i]):
+            for k in range(cnt[i]):
                 wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k], ki,
                                                              vol, h, kind, tiny2)
                 gw_pair[i, k] = gw
@@ -383,39 +347,103 @@ def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, kind, rho0, wall_d, w
                 ax += kk * gx
                 ay += kk * gy
                 az += kk * gz
-                b[0, k] = wij
-                b[1, k] = gx
-                b[2, k] = gy
-                b[3, k] = gz
-                b[4, k] = g2
-                b[5, k] = d
-                b[6, k] = kk
-            for k in range(own):  # j's share (the one-sided entries after them: i's only)
-                j = nbr[i, k]
-                acc[j, 0] += b[0, k]
-                acc[j, 1] -= b[1, k]
-                acc[j, 2] -= b[2, k]
-                acc[j, 3] -= b[3, k]
-                acc[j, 4] += b[4, k]
-                acc[j, 5] += b[5, k]
-                acc[j, 6] -= b[6, k] * b[1, k]
-                acc[j, 7] -= b[6, k] * b[2, k]
-                acc[j, 8] -= b[6, k] * b[3, k]
-            acc[i, 0] += w
-            acc[i, 1] += sx
-            acc[i, 2] += sy
-            acc[i, 3] += sz
-            acc[i, 4] += sq
-            acc[i, 5] += dv
-            acc[i, 6] += ax
-            acc[i, 7] += ay
-            acc[i, 8] += az
-        for i in range(rows[q], rows[q + 1]):
-            _begin_finish(i, w0 + acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4],
-                          acc[i, 5], acc[i, 6], acc[i, 7], acc[i, 8], k_warm[i], m, h, rho0,
-                          wall_d, wall_n, phi, dphi, dt, rho, alpha, div, dv_warm)
-            for c in range(9):
-                acc[i, c] = 0.0
+            _begin_finish(i, w, sx, sy, sz, sq, dv, ax, ay, az, ki, m, h, rho0, wall_d, wall_n, phi,
+                          dphi, dt, rho, alpha, div, dv_warm)
+
+    @njit(parallel=True, cache=True, fastmath=True)
+    def dfsph_begin_half(x, v, nbr, cnt, one, rows, m, vol, h, rho0, wall_d, wall_n, phi,
+                         dphi, k_warm, dt, acc, rho, alpha, div, dv_warm, gw_pair):
+        """``dfsph_begin`` over half lists (``acc`` (n, 9)); the self pair adds ``W(0)``.
+
+        A row takes two loops (``forces`` SPLIT_ROWS): the pair terms into i's sums and a row
+        buffer, which vectorises as the full-list pass does, then j's shares from the buffer."""
+        kind = KIND
+        w0 = accurate_w(kind, 0.0, h)
+        tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
+        for q in prange(rows.shape[0] - 1):
+            b = np.empty((7, nbr.shape[1]))  # the row's W, V grad W, |V grad W|^2, div, k_i + k_j
+            for i in range(rows[q], rows[q + 1]):
+                xi = (x[i, 0], x[i, 1], x[i, 2])
+                vi = (v[i, 0], v[i, 1], v[i, 2])
+                ki = k_warm[i]
+                w = 0.0
+                sx = 0.0
+                sy = 0.0
+                sz = 0.0
+                sq = 0.0
+                dv = 0.0
+                ax = 0.0
+                ay = 0.0
+                az = 0.0
+                own = cnt[i]
+                for k in range(own + one[i]):
+                    wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k],
+                                                                 ki, vol, h, kind, tiny2)
+                    gw_pair[i, k] = gw
+                    w += wij
+                    sx += gx
+                    sy += gy
+                    sz += gz
+                    sq += g2
+                    dv += d
+                    ax += kk * gx
+                    ay += kk * gy
+                    az += kk * gz
+                    b[0, k] = wij
+                    b[1, k] = gx
+                    b[2, k] = gy
+                    b[3, k] = gz
+                    b[4, k] = g2
+                    b[5, k] = d
+                    b[6, k] = kk
+                for k in range(own):  # j's share (the one-sided entries after them: i's only)
+                    j = nbr[i, k]
+                    acc[j, 0] += b[0, k]
+                    acc[j, 1] -= b[1, k]
+                    acc[j, 2] -= b[2, k]
+                    acc[j, 3] -= b[3, k]
+                    acc[j, 4] += b[4, k]
+                    acc[j, 5] += b[5, k]
+                    acc[j, 6] -= b[6, k] * b[1, k]
+                    acc[j, 7] -= b[6, k] * b[2, k]
+                    acc[j, 8] -= b[6, k] * b[3, k]
+                acc[i, 0] += w
+                acc[i, 1] += sx
+                acc[i, 2] += sy
+                acc[i, 3] += sz
+                acc[i, 4] += sq
+                acc[i, 5] += dv
+                acc[i, 6] += ax
+                acc[i, 7] += ay
+                acc[i, 8] += az
+            for i in range(rows[q], rows[q + 1]):
+                _begin_finish(i, w0 + acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4],
+                              acc[i, 5], acc[i, 6], acc[i, 7], acc[i, 8], k_warm[i], m, h, rho0,
+                              wall_d, wall_n, phi, dphi, dt, rho, alpha, div, dv_warm)
+                for c in range(9):
+                    acc[i, c] = 0.0
+
+    return dfsph_begin, dfsph_begin_half
+
+
+# KERNEL_CONSTANT: the first pass is the step's one pair pass that evaluates the kernel, and
+# with the kernel's choice a runtime argument the vectorised pair loop computed both kernels and
+# selected one. Compiled once per kernel, with the choice a constant: the peer dam break's first
+# pass at t = 0.35 s 13.6 -> 12.5 ms (best of 41, alternating in one process), the same sums to
+# round-off. (``numba.literally`` gave the same code but a 14 ms dispatch at every call; a
+# kernel function passed as an argument is not cached.) Module attributes, so that
+# ``first_pass`` reads them at each call (``benchmarks/peer_kernels.py`` wraps them).
+dfsph_begin_cubic, dfsph_begin_half_cubic = _first_passes(KERNEL_CUBIC)
+dfsph_begin_wendland, dfsph_begin_half_wendland = _first_passes(KERNEL_WENDLAND)
+
+
+def first_pass(kind: int, half: bool):
+    """The first pass (``dfsph_begin``, or ``dfsph_begin_half`` for half lists) compiled for
+    kernel ``kind``; called as ``dfsph_begin(x, v, nbr, cnt, m, vol, h, rho0, ...)``, without
+    the kind."""
+    if kind == KERNEL_WENDLAND:
+        return dfsph_begin_half_wendland if half else dfsph_begin_wendland
+    return dfsph_begin_half_cubic if half else dfsph_begin_cubic
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -733,15 +761,15 @@ class DFSPHSolver:
                        P.rest_density, warm, self.k_acc)
         with t("density"):
             G = f.grid
+            begin = first_pass(kind, G.half)
             if G.half:
-                dfsph_begin_half(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, vol, P.h, kind,
-                                 P.rest_density, f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt,
-                                 G.scatter(9), s.rho, self.alpha, self.div, self.dv_warm,
-                                 self.gw_pair)
+                begin(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, vol, P.h, P.rest_density,
+                      f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, G.scatter(9), s.rho,
+                      self.alpha, self.div, self.dv_warm, self.gw_pair)
             else:
-                dfsph_begin(s.x, s.v, G.nbr, G.cnt, s.mass, vol, P.h, kind, P.rest_density,
-                            f.walls.ds, f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha,
-                            self.div, self.dv_warm, self.gw_pair)
+                begin(s.x, s.v, G.nbr, G.cnt, s.mass, vol, P.h, P.rest_density, f.walls.ds,
+                      f.walls.g, f.phi, f.dphi, warm, dt, s.rho, self.alpha, self.div,
+                      self.dv_warm, self.gw_pair)
             normalised(s.rho, P.rest_density, self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,

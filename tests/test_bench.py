@@ -105,7 +105,8 @@ def test_peer_kernel_times_repeat_one_state_and_put_the_kernels_back(capsys):
     assert calls[0]["dfsph_begin_half"] == calls[0]["build_half_list_dense"] == 1.0
     assert calls[0]["dfsph_apply_half"] >= 2.0  # a divergence and a density iteration a step
     assert all(rep["step_ms"] > 0 for rep in r["repeats"])
-    assert isinstance(dfsph.dfsph_begin_half, CPUDispatcher)
+    assert isinstance(dfsph.dfsph_begin_half_cubic, CPUDispatcher)
+    assert dfsph.first_pass(0, True) is dfsph.dfsph_begin_half_cubic
     assert isinstance(neighbors.build_half_list_dense, CPUDispatcher)
     with pytest.raises(SystemExit) as e:
         peer_kernels.main(["--spacing", "0.1", "--at", "0", "--steps", "1", "--set",

@@ -287,19 +287,19 @@ def test_dfsph_density_solve_makes_its_minimum_then_iterates_while_over_toleranc
             FluidParams.from_preset("dfsph", min_density_iterations=bad)
 
 def test_dfsph_fused_first_pass_equals_the_separate_sums():
-    """dfsph_begin (density, alpha, the pairs' divergence and the warm start's velocity change
-    in one pass) against the separate kernels and the alpha formula, with walls, after a few
-    steps so that v and p are not trivial; and the force pass's divergence against the
-    stiffness pass's."""
+    """The first pass, dfsph_begin (density, alpha, the pairs' divergence and the warm start's
+    velocity change in one pass) against the separate kernels and the alpha formula, with
+    walls, after a few steps so that v and p are not trivial; and the force pass's divergence
+    against the stiffness pass's."""
     from sph_bullet.density import summation_density
-    from sph_bullet.dfsph import dfsph_apply, dfsph_begin, dfsph_stiffness, dfsph_stiffness_from
+    from sph_bullet.dfsph import dfsph_apply, dfsph_stiffness, dfsph_stiffness_from, first_pass
     sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
     k_warm = np.random.default_rng(0).uniform(0, 50.0, n)
     rho, alpha, div, dvw = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3))
     gw = np.zeros(f.grid.nbr.shape)  # the pair cache in float64: the sums to round-off
     dt = 1e-3
-    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
-                w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw, gw)
+    first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
+                            w.ds, w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw, gw)
     rho_ref = np.zeros(n)
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
                       w.ds, f.phi, rho_ref)
@@ -315,9 +315,9 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     assert np.abs(k_new - k_ref).max() < 1e-9 * scale
     # the force pass reads the solver's pair cache (float32), which dfsph_begin fills
     f.pressure._buffers(f)
-    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
-                w.g, f.phi, f.dphi, k_warm, dt, np.zeros(n), np.zeros(n), np.zeros(n),
-                np.zeros((n, 3)), f.pressure.gw_pair)
+    first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
+                            w.ds, w.g, f.phi, f.dphi, k_warm, dt, np.zeros(n), np.zeros(n),
+                            np.zeros(n), np.zeros((n, 3)), f.pressure.gw_pair)
     f.pressure._forces(f)
     dfsph_stiffness_from(s.v, f.div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
                          k_forces)
@@ -328,8 +328,8 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     assert np.abs((v1 - s.v) - dvw).max() < 1e-9 * np.abs(dvw).max()
     # the solver's float32 pair cache costs float32 round-off only
     gw32 = np.zeros(f.grid.nbr.shape, np.float32)
-    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
-                w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw, gw32)
+    first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
+                            w.ds, w.g, f.phi, f.dphi, k_warm, dt, rho, alpha, div, dvw, gw32)
     k32, v32 = np.zeros(n), s.v.copy()
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw32, P.h, ones, ones, w.ds, w.g,
                     w.v, f.dphi, 1.0, False, k32)
@@ -352,18 +352,54 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     sim.close()
 
 
+
+@pytest.mark.parametrize("kernel", ["cubic", "wendland"])
+def test_dfsph_first_pass_is_compiled_for_the_scenes_kernel(kernel):
+    """``first_pass`` picks the pass compiled for the scene's kernel (the kernel is a constant
+    of the compiled code, KERNEL_CONSTANT): its density is the summation density with that
+    kernel, on full and half lists, and the other kernel's pass gives another density."""
+    from sph_bullet.dfsph import first_pass
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(kernel=kernel)
+    assert kind == KERNEL_NAMES[kernel]
+    rho_ref = np.zeros(n)
+    summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
+                      w.ds, f.phi, rho_ref)
+
+    def density(k, half):
+        rho, gw = np.zeros(n), np.zeros(f.grid.nbr.shape)
+        out = (rho, np.zeros(n), np.zeros(n), np.zeros((n, 3)))
+        if half:
+            G = f.grid
+            G.build(s.x, dense=True, half=True)
+            gw = np.zeros(G.hnbr.shape)
+            first_pass(k, True)(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, vol, P.h,
+                                P.rest_density, w.ds, w.g, f.phi, f.dphi, np.zeros(n), 1e-3,
+                                np.zeros((n, 9)), *out, gw)
+            G.build(s.x, dense=True, half=False)
+        else:
+            first_pass(k, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h,
+                                 P.rest_density, w.ds, w.g, f.phi, f.dphi, np.zeros(n), 1e-3,
+                                 *out, gw)
+        return rho
+
+    for half in (False, True):
+        assert np.abs(density(kind, half) - rho_ref).max() < 1e-9 * P.rest_density
+    other = KERNEL_NAMES["wendland" if kernel == "cubic" else "cubic"]
+    assert np.abs(density(other, False) - rho_ref).max() > 1.0
+    sim.close()
+
 @pytest.mark.parametrize("model", ["artificial", "laminar"])
 def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
     """dfsph_forces (viscosity, gravity and the pairs' divergence from the float32 pair cache)
     against wcsph_forces with p = 0, which evaluates the kernel itself."""
-    from sph_bullet.dfsph import dfsph_begin, dfsph_forces
+    from sph_bullet.dfsph import dfsph_forces, first_pass
     sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(viscosity_model=model,
                                                               viscosity=0.05)
     s.v[:] += np.random.default_rng(1).normal(0.0, 0.05, (n, 3))  # approaching pairs too
     gw = np.zeros(f.grid.nbr.shape, np.float32)
-    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
-                w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n), np.zeros(n),
-                np.zeros((n, 3)), gw)
+    first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
+                            w.ds, w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n),
+                            np.zeros(n), np.zeros((n, 3)), gw)
     a_ref, div_ref = np.zeros((n, 3)), np.zeros(n)
     wcsph_forces(s.x, s.v, s.rho, np.zeros(n), f.grid.nbr, f.grid.cnt, s.mass, P.h, kind,
                  VISC_MODEL[model], P.alpha, P.c0, P.viscosity / P.rest_density, 0.0, 0.0, f.g,
@@ -409,12 +445,12 @@ def test_dfsph_force_pass_gives_the_volume_weighted_divergence_either_way(fluid)
     """The solver's force pass (the pair cache, or the WCSPH pass with surface tension or
     Kelager's viscosity) leaves in ``f.div`` the pairs' divergence times the particle volume,
     which the divergence solve's first check reads."""
-    from sph_bullet.dfsph import dfsph_begin, dfsph_stiffness
+    from sph_bullet.dfsph import dfsph_stiffness, first_pass
     sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(**fluid)
     f.pressure._buffers(f)
-    dfsph_begin(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, kind, P.rest_density, w.ds,
-                w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n), np.zeros(n),
-                np.zeros((n, 3)), f.pressure.gw_pair)
+    first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
+                            w.ds, w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n),
+                            np.zeros(n), np.zeros((n, 3)), f.pressure.gw_pair)
     f.pressure._forces(f)
     ones, k_ref = np.ones(n), np.zeros(n)
     no_walls = np.zeros((0, n)), np.zeros((0, n, 3)), np.zeros((0, n, 3))

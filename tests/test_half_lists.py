@@ -228,12 +228,13 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
              "dv": np.zeros((n, 3))}
         gw = np.zeros(hn.shape if half else fn.shape)
         if half:
-            D.dfsph_begin_half(s.x, v, hn, hc, ho, rows, s.mass, vol, P.h, kind, P.rest_density,
-                               w.ds, w.g, f.phi, f.dphi, k, dt, acc(9), o["rho"], o["alpha"],
-                               o["div"], o["dv"], gw)
+            D.first_pass(kind, True)(s.x, v, hn, hc, ho, rows, s.mass, vol, P.h, P.rest_density,
+                                     w.ds, w.g, f.phi, f.dphi, k, dt, acc(9), o["rho"],
+                                     o["alpha"], o["div"], o["dv"], gw)
         else:
-            D.dfsph_begin(s.x, v, fn, fc, s.mass, vol, P.h, kind, P.rest_density, w.ds, w.g,
-                          f.phi, f.dphi, k, dt, o["rho"], o["alpha"], o["div"], o["dv"], gw)
+            D.first_pass(kind, False)(s.x, v, fn, fc, s.mass, vol, P.h, P.rest_density, w.ds,
+                                      w.g, f.phi, f.dphi, k, dt, o["rho"], o["alpha"], o["div"],
+                                      o["dv"], gw)
         rho_n = o["rho"] / P.rest_density
         o["k"] = np.zeros(n)
         args = (P.h, rho_n, o["alpha"], w.ds, w.g, w.v, f.dphi, dt, True)
