@@ -57,7 +57,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .forces import VISC_MODEL, viscosity_coefficients, wcsph_forces, wcsph_forces_half
+from .forces import VISC_MODEL, force_pass, viscosity_coefficients
 from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, KERNEL_WENDLAND, accurate_dwdr,
                       accurate_w, pair_r, table_lookup)
 
@@ -94,6 +94,14 @@ PAIR_CACHE = np.float32
 # PAIR_LOOPS: the pair loops below carry no branch (the self pair's r = 0 gives zero through
 # ``kernels.pair_r`` and ``r_vec = 0``), so they vectorise as the WCSPH force loop does.
 
+# FLAT_ROWS: the pair loops index x, v and the half passes' accumulators flattened
+# (``x.reshape(-1)``, a view: ``xf[3 j + d]``). Numba indexes a 2-D array ``x[j, d]`` with its
+# runtime row stride, an integer multiply per array and pair that also holds a register; a
+# flat index multiplies by a constant (an address computation). Peer dam break's state at
+# t = 0.35 s (117,649 particles, 2 threads, best of 41 alternating in one process): the
+# stiffness pass 3.29 -> 3.03 ms, the force pass 6.87 -> 6.45, the apply pass 3.36 -> 3.24,
+# the first pass 12.05 -> 11.82; the same sums.
+
 
 @njit(cache=True, fastmath=True, inline="always")
 def _error_stiffness(div, rho_n, alpha, dt, density_mode):
@@ -106,46 +114,54 @@ def _error_stiffness(div, rho_n, alpha, dt, density_mode):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _begin_pair(x, v, k_warm, xi, vi, j, ki, vol, h, kind, tiny2):
+def _begin_pair(xf, vf, k_warm, xi, vi, j, ki, vol, h, kind, tiny2):
     """(W, V W'/r, V grad W (3), |V grad W|^2, divergence term, k_i + k_j) of pair (i, j);
     ``xi``, ``vi``: particle i's x and v as tuples (held in registers: the half-list passes
-    store to j between pairs, which would otherwise make every pair reload them)."""
-    rx = xi[0] - x[j, 0]
-    ry = xi[1] - x[j, 1]
-    rz = xi[2] - x[j, 2]
+    store to j between pairs, which would otherwise make every pair reload them). ``xf``,
+    ``vf``: x and v flattened (FLAT_ROWS)."""
+    rx = xi[0] - xf[3 * j]
+    ry = xi[1] - xf[3 * j + 1]
+    rz = xi[2] - xf[3 * j + 2]
     r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
     gw = vol * accurate_dwdr(kind, r, h) * inv
     gx = gw * rx
     gy = gw * ry
     gz = gw * rz
-    d = gx * (vi[0] - v[j, 0]) + gy * (vi[1] - v[j, 1]) + gz * (vi[2] - v[j, 2])
+    d = gx * (vi[0] - vf[3 * j]) + gy * (vi[1] - vf[3 * j + 1]) + gz * (vi[2] - vf[3 * j + 2])
     return (accurate_w(kind, r, h), gw, gx, gy, gz, gx * gx + gy * gy + gz * gz, d,
             ki + k_warm[j])
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _div_pair(x, v, gw_pair, xi, vi, i, j, k):
-    return gw_pair[i, k] * ((vi[0] - v[j, 0]) * (xi[0] - x[j, 0])
-                            + (vi[1] - v[j, 1]) * (xi[1] - x[j, 1])
-                            + (vi[2] - v[j, 2]) * (xi[2] - x[j, 2]))
+def _div_pair(xf, vf, gw_pair, xi, vi, i, j, k):
+    return gw_pair[i, k] * ((vi[0] - vf[3 * j]) * (xi[0] - xf[3 * j])
+                            + (vi[1] - vf[3 * j + 1]) * (xi[1] - xf[3 * j + 1])
+                            + (vi[2] - vf[3 * j + 2]) * (xi[2] - xf[3 * j + 2]))
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _apply_pair(x, k_in, gw_pair, xi, i, j, k, ki):
+def _apply_pair(xf, k_in, gw_pair, xi, i, j, k, ki):
     gw = (ki + k_in[j]) * gw_pair[i, k]
-    return gw * (xi[0] - x[j, 0]), gw * (xi[1] - x[j, 1]), gw * (xi[2] - x[j, 2])
+    return gw * (xi[0] - xf[3 * j]), gw * (xi[1] - xf[3 * j + 1]), gw * (xi[2] - xf[3 * j + 2])
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _force_pair(x, v, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol, av, lam, eta2):
-    rx = xi[0] - x[j, 0]
-    ry = xi[1] - x[j, 1]
-    rz = xi[2] - x[j, 2]
+def _force_pair(xf, vf, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol, av, lam, eta2):
+    rx = xi[0] - xf[3 * j]
+    ry = xi[1] - xf[3 * j + 1]
+    rz = xi[2] - xf[3 * j + 2]
     gw = gw_pair[i, k]
-    vr = (vi[0] - v[j, 0]) * rx + (vi[1] - v[j, 1]) * ry + (vi[2] - v[j, 2]) * rz
+    vr = ((vi[0] - vf[3 * j]) * rx + (vi[1] - vf[3 * j + 1]) * ry
+          + (vi[2] - vf[3 * j + 2]) * rz)
     c = gw * inv_vol * (av * min(vr, 0.0) + lam * vr) / (
         (rx * rx + ry * ry + rz * rz + eta2) * (ri + rho[j]))
     return c * rx, c * ry, c * rz, gw * vr
+
+
+@njit(cache=True, inline="always")
+def _own(af, i):
+    """Particle i's row of a flattened (n, 3) array as a tuple (FLAT_ROWS)."""
+    return af[3 * i], af[3 * i + 1], af[3 * i + 2]
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -231,13 +247,15 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
     else:         err = div (clamped >= 0),          k = err alpha / dt.
     """
     n = x.shape[0]
+    xf = x.reshape(-1)
+    vf = v.reshape(-1)
     total = 0.0
     for i in prange(n):
-        xi = (x[i, 0], x[i, 1], x[i, 2])
-        vi = (v[i, 0], v[i, 1], v[i, 2])
+        xi = _own(xf, i)
+        vi = _own(vf, i)
         div = 0.0
         for k in range(cnt[i]):
-            div += _div_pair(x, v, gw_pair, xi, vi, i, nbr[i, k], k)
+            div += _div_pair(xf, vf, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k)
         div += _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
         err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
@@ -249,14 +267,15 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
 def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, dt):
     """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + 2 k_i grad Phi_i] (the pairs' ``V W'/r``
     from the pair cache of ``dfsph_begin``)."""
+    xf = x.reshape(-1)
     for i in prange(x.shape[0]):
-        xi = (x[i, 0], x[i, 1], x[i, 2])
+        xi = _own(xf, i)
         ki = k_in[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
         for k in range(cnt[i]):
-            fx, fy, fz = _apply_pair(x, k_in, gw_pair, xi, i, nbr[i, k], k, ki)
+            fx, fy, fz = _apply_pair(xf, k_in, gw_pair, xi, i, np.intp(nbr[i, k]), k, ki)
             ax += fx
             ay += fy
             az += fz
@@ -276,17 +295,19 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
 
     ``wcsph_forces`` with p = 0 to float32 round-off (tested), without its kernel evaluations
     and pressure reads. Writes a, div."""
+    xf = x.reshape(-1)
+    vf = v.reshape(-1)
     for i in prange(x.shape[0]):
-        xi = (x[i, 0], x[i, 1], x[i, 2])
-        vi = (v[i, 0], v[i, 1], v[i, 2])
+        xi = _own(xf, i)
+        vi = _own(vf, i)
         ri = rho[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
         dv = 0.0
         for k in range(cnt[i]):
-            fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, xi, vi, i, nbr[i, k], k, ri,
-                                        inv_vol, av, lam, eta2)
+            fx, fy, fz, d = _force_pair(xf, vf, rho, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k,
+                                        ri, inv_vol, av, lam, eta2)
             ax += fx
             ay += fy
             az += fz
@@ -321,9 +342,11 @@ def _first_passes(KIND):
         or float64, the caller's array decides) for the solves' passes (PAIR_CACHE)."""
         kind = KIND
         tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0) adds nothing, and no branch (PAIR_LOOPS)
+        xf = x.reshape(-1)
+        vf = v.reshape(-1)
         for i in prange(x.shape[0]):
-            xi = (x[i, 0], x[i, 1], x[i, 2])
-            vi = (v[i, 0], v[i, 1], v[i, 2])
+            xi = _own(xf, i)
+            vi = _own(vf, i)
             ki = k_warm[i]
             w = 0.0
             sx = 0.0
@@ -335,8 +358,9 @@ def _first_passes(KIND):
             ay = 0.0
             az = 0.0
             for k in range(cnt[i]):
-                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k], ki,
-                                                             vol, h, kind, tiny2)
+                wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(xf, vf, k_warm, xi, vi,
+                                                             np.intp(nbr[i, k]), ki, vol, h,
+                                                             kind, tiny2)
                 gw_pair[i, k] = gw
                 w += wij
                 sx += gx
@@ -360,11 +384,14 @@ def _first_passes(KIND):
         kind = KIND
         w0 = accurate_w(kind, 0.0, h)
         tiny2 = (1e-9 * h) ** 2  # two particles at one point add no gradient, as the self pair
+        xf = x.reshape(-1)
+        vf = v.reshape(-1)
+        af = acc.reshape(-1)  # (n, 9) flattened: j's shares at 9 j + c
         for q in prange(rows.shape[0] - 1):
             b = np.empty((7, nbr.shape[1]))  # the row's W, V grad W, |V grad W|^2, div, k_i + k_j
             for i in range(rows[q], rows[q + 1]):
-                xi = (x[i, 0], x[i, 1], x[i, 2])
-                vi = (v[i, 0], v[i, 1], v[i, 2])
+                xi = _own(xf, i)
+                vi = _own(vf, i)
                 ki = k_warm[i]
                 w = 0.0
                 sx = 0.0
@@ -377,8 +404,9 @@ def _first_passes(KIND):
                 az = 0.0
                 own = cnt[i]
                 for k in range(own + one[i]):
-                    wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(x, v, k_warm, xi, vi, nbr[i, k],
-                                                                 ki, vol, h, kind, tiny2)
+                    wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(xf, vf, k_warm, xi, vi,
+                                                                 np.intp(nbr[i, k]), ki, vol, h,
+                                                                 kind, tiny2)
                     gw_pair[i, k] = gw
                     w += wij
                     sx += gx
@@ -397,31 +425,33 @@ def _first_passes(KIND):
                     b[5, k] = d
                     b[6, k] = kk
                 for k in range(own):  # j's share (the one-sided entries after them: i's only)
-                    j = nbr[i, k]
-                    acc[j, 0] += b[0, k]
-                    acc[j, 1] -= b[1, k]
-                    acc[j, 2] -= b[2, k]
-                    acc[j, 3] -= b[3, k]
-                    acc[j, 4] += b[4, k]
-                    acc[j, 5] += b[5, k]
-                    acc[j, 6] -= b[6, k] * b[1, k]
-                    acc[j, 7] -= b[6, k] * b[2, k]
-                    acc[j, 8] -= b[6, k] * b[3, k]
-                acc[i, 0] += w
-                acc[i, 1] += sx
-                acc[i, 2] += sy
-                acc[i, 3] += sz
-                acc[i, 4] += sq
-                acc[i, 5] += dv
-                acc[i, 6] += ax
-                acc[i, 7] += ay
-                acc[i, 8] += az
+                    e = 9 * np.intp(nbr[i, k])
+                    af[e] += b[0, k]
+                    af[e + 1] -= b[1, k]
+                    af[e + 2] -= b[2, k]
+                    af[e + 3] -= b[3, k]
+                    af[e + 4] += b[4, k]
+                    af[e + 5] += b[5, k]
+                    af[e + 6] -= b[6, k] * b[1, k]
+                    af[e + 7] -= b[6, k] * b[2, k]
+                    af[e + 8] -= b[6, k] * b[3, k]
+                e = 9 * i
+                af[e] += w
+                af[e + 1] += sx
+                af[e + 2] += sy
+                af[e + 3] += sz
+                af[e + 4] += sq
+                af[e + 5] += dv
+                af[e + 6] += ax
+                af[e + 7] += ay
+                af[e + 8] += az
             for i in range(rows[q], rows[q + 1]):
-                _begin_finish(i, w0 + acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4],
-                              acc[i, 5], acc[i, 6], acc[i, 7], acc[i, 8], k_warm[i], m, h, rho0,
+                e = 9 * i
+                _begin_finish(i, w0 + af[e], af[e + 1], af[e + 2], af[e + 3], af[e + 4], af[e + 5],
+                              af[e + 6], af[e + 7], af[e + 8], k_warm[i], m, h, rho0,
                               wall_d, wall_n, phi, dphi, dt, rho, alpha, div, dv_warm)
                 for c in range(9):
-                    acc[i, c] = 0.0
+                    af[e + c] = 0.0
 
     return dfsph_begin, dfsph_begin_half
 
@@ -451,25 +481,28 @@ def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wa
                          wall_v, dphi, dt, density_mode, acc, k_out):
     """``dfsph_stiffness`` over half lists (``acc`` (n, 1)); returns the mean error."""
     n = x.shape[0]
+    xf = x.reshape(-1)
+    vf = v.reshape(-1)
+    af = acc.reshape(-1)
     total = 0.0
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            xi = (x[i, 0], x[i, 1], x[i, 2])
-            vi = (v[i, 0], v[i, 1], v[i, 2])
+            xi = _own(xf, i)
+            vi = _own(vf, i)
             div = 0.0
             own = cnt[i]
             for k in range(own):  # LOOP_SPLIT
-                j = nbr[i, k]
-                d = _div_pair(x, v, gw_pair, xi, vi, i, j, k)
+                j = np.intp(nbr[i, k])
+                d = _div_pair(xf, vf, gw_pair, xi, vi, i, j, k)
                 div += d
-                acc[j, 0] += d
+                af[j] += d
             for k in range(own, own + one[i]):
-                div += _div_pair(x, v, gw_pair, xi, vi, i, nbr[i, k], k)
-            acc[i, 0] += div
+                div += _div_pair(xf, vf, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k)
+            af[i] += div
         part = 0.0
         for i in range(rows[q], rows[q + 1]):
-            div = acc[i, 0] + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
-            acc[i, 0] = 0.0
+            div = af[i] + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
+            af[i] = 0.0
             err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
             k_out[i] = kk
             part += err
@@ -482,43 +515,49 @@ def dfsph_apply_half(x, v, nbr, cnt, one, rows, gw_pair, h, k_in, wall_d, wall_n
                      acc):
     """``dfsph_apply`` over half lists (``acc`` (n, 3)); updates v (a pass reads the
     neighbours' k and x only, so a run may update its particles before another is done)."""
+    xf = x.reshape(-1)
+    af = acc.reshape(-1)
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            xi = (x[i, 0], x[i, 1], x[i, 2])
+            xi = _own(xf, i)
             ki = k_in[i]
             ax = 0.0
             ay = 0.0
             az = 0.0
             own = cnt[i]
             for k in range(own + one[i]):
-                j = nbr[i, k]
-                fx, fy, fz = _apply_pair(x, k_in, gw_pair, xi, i, j, k, ki)
+                j = np.intp(nbr[i, k])
+                fx, fy, fz = _apply_pair(xf, k_in, gw_pair, xi, i, j, k, ki)
                 ax += fx
                 ay += fy
                 az += fz
                 if k < own:
-                    acc[j, 0] -= fx
-                    acc[j, 1] -= fy
-                    acc[j, 2] -= fz
-            acc[i, 0] += ax
-            acc[i, 1] += ay
-            acc[i, 2] += az
+                    af[3 * j] -= fx
+                    af[3 * j + 1] -= fy
+                    af[3 * j + 2] -= fz
+            af[3 * i] += ax
+            af[3 * i + 1] += ay
+            af[3 * i + 2] += az
         for i in range(rows[q], rows[q + 1]):
-            _apply_finish(v, i, acc[i, 0], acc[i, 1], acc[i, 2], k_in[i], h, wall_d, wall_n,
-                          dphi, dt)
-            acc[i, 0] = 0.0
-            acc[i, 1] = 0.0
-            acc[i, 2] = 0.0
+            e = 3 * i
+            _apply_finish(v, i, af[e], af[e + 1], af[e + 2], k_in[i], h, wall_d, wall_n, dphi,
+                          dt)
+            af[e] = 0.0
+            af[e + 1] = 0.0
+            af[e + 2] = 0.0
 
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam, eta2, g, acc,
                       a, div):
     """``dfsph_forces`` over half lists (``acc`` (n, 4)). Writes a, div."""
+    xf = x.reshape(-1)
+    vf = v.reshape(-1)
+    af = acc.reshape(-1)
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            xi = (x[i, 0], x[i, 1], x[i, 2])
-            vi = (v[i, 0], v[i, 1], v[i, 2])
+            xi = _own(xf, i)
+            vi = _own(vf, i)
             ri = rho[i]
             ax = 0.0
             ay = 0.0
@@ -526,29 +565,30 @@ def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam,
             dv = 0.0
             own = cnt[i]
             for k in range(own + one[i]):
-                j = nbr[i, k]
-                fx, fy, fz, d = _force_pair(x, v, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol,
+                j = np.intp(nbr[i, k])
+                fx, fy, fz, d = _force_pair(xf, vf, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol,
                                             av, lam, eta2)
                 ax += fx
                 ay += fy
                 az += fz
                 dv += d
                 if k < own:
-                    acc[j, 0] -= fx
-                    acc[j, 1] -= fy
-                    acc[j, 2] -= fz
-                    acc[j, 3] += d
-            acc[i, 0] += ax
-            acc[i, 1] += ay
-            acc[i, 2] += az
-            acc[i, 3] += dv
+                    af[4 * j] -= fx
+                    af[4 * j + 1] -= fy
+                    af[4 * j + 2] -= fz
+                    af[4 * j + 3] += d
+            af[4 * i] += ax
+            af[4 * i + 1] += ay
+            af[4 * i + 2] += az
+            af[4 * i + 3] += dv
         for i in range(rows[q], rows[q + 1]):
-            a[i, 0] = acc[i, 0] + g[0]
-            a[i, 1] = acc[i, 1] + g[1]
-            a[i, 2] = acc[i, 2] + g[2]
-            div[i] = acc[i, 3]
+            e = 4 * i
+            a[i, 0] = af[e] + g[0]
+            a[i, 1] = af[e + 1] + g[1]
+            a[i, 2] = af[e + 2] + g[2]
+            div[i] = af[e + 3]
             for c in range(4):
-                acc[i, c] = 0.0
+                af[e + c] = 0.0
 
 
 # The per-particle bookkeeping of a step in parallel passes (they were 16 single-threaded
@@ -678,16 +718,17 @@ class DFSPHSolver:
         vol = s.mass / P.rest_density
         kind, visc = KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model]
         if G.half and P.viscosity_model == "kelager":  # (half lists: no surface tension)
-            wcsph_forces_half(s.x, s.v, s.rho, self.zero_p, G.hnbr, G.hcnt, G.hone, G.rows,
-                              s.mass, P.h, kind, visc, P.alpha, P.c0,
-                              P.viscosity / P.rest_density, f.g, P.rest_density, f.walls.ds,
-                              f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
+            force_pass(kind, visc, True)(s.x, s.v, s.rho, self.zero_p, G.hnbr, G.hcnt, G.hone,
+                                         G.rows, s.mass, P.h, P.alpha, P.c0,
+                                         P.viscosity / P.rest_density, f.g, P.rest_density,
+                                         f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
             f.div *= vol
         elif P.surface_tension > 0.0 or P.viscosity_model == "kelager":
-            wcsph_forces(s.x, s.v, s.rho, self.zero_p, G.nbr, G.cnt, s.mass, P.h, kind, visc,
-                         P.alpha, P.c0, P.viscosity / P.rest_density, P.surface_tension,
-                         P.surface_threshold, f.g, P.rest_density, f.walls.ds, f.walls.g,
-                         f.dphi, s.a, f.div)
+            force_pass(kind, visc, False)(s.x, s.v, s.rho, self.zero_p, G.nbr, G.cnt, s.mass,
+                                          P.h, P.alpha, P.c0, P.viscosity / P.rest_density,
+                                          P.surface_tension, P.surface_threshold, f.g,
+                                          P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a,
+                                          f.div)
             f.div *= vol
         else:
             av, lam, eta2 = viscosity_coefficients(visc, s.mass, P.h, P.alpha, P.c0,

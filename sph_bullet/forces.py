@@ -58,8 +58,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import (accurate_dwdr, pair_r, poly6, poly6_grad_factor, poly6_lap, spiky_dwdr,
-                      table_lookup, viscosity_lap)
+from .kernels import (KERNEL_CUBIC, KERNEL_WENDLAND, accurate_dwdr, pair_r, poly6,
+                      poly6_grad_factor, poly6_lap, spiky_dwdr, table_lookup, viscosity_lap)
 
 VISC_KELAGER = 0
 VISC_ARTIFICIAL = 1
@@ -167,19 +167,21 @@ def viscosity_coefficients(visc, m, h, alpha, c0, nu):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _wcsph_pair(x, v, rho, p, xi, vi, ri, j, m, h, kind, pr, av, lam, eta2, kelager, kel, tiny2):
+def _wcsph_pair(xf, vf, rho, p, xi, vi, ri, j, m, h, kind, pr, av, lam, eta2, kelager, kel,
+                tiny2):
     """Pair (i, j)'s term of ``wcsph_forces``: (a_x, a_y, a_z, div) of i; j's is
-    (-a_x, -a_y, -a_z, div). ``xi``, ``vi`` (tuples), ``ri``: particle i's x, v and rho."""
-    rx = xi[0] - x[j, 0]
-    ry = xi[1] - x[j, 1]
-    rz = xi[2] - x[j, 2]
+    (-a_x, -a_y, -a_z, div). ``xi``, ``vi`` (tuples), ``ri``: particle i's x, v and rho;
+    ``xf``, ``vf``: x and v flattened (``dfsph`` FLAT_ROWS)."""
+    rx = xi[0] - xf[3 * j]
+    ry = xi[1] - xf[3 * j + 1]
+    rz = xi[2] - xf[3 * j + 2]
     r2 = rx * rx + ry * ry + rz * rz
     r, inv = pair_r(r2, tiny2)
     gw = accurate_dwdr(kind, r, h) * inv
     rj = rho[j]
-    dvx = vi[0] - v[j, 0]
-    dvy = vi[1] - v[j, 1]
-    dvz = vi[2] - v[j, 2]
+    dvx = vi[0] - vf[3 * j]
+    dvy = vi[1] - vf[3 * j + 1]
+    dvz = vi[2] - vf[3 * j + 2]
     vr = dvx * rx + dvy * ry + dvz * rz
     cg = gw * (-m * (pr + p[j] / (rj * rj))
                + (av * min(vr, 0.0) + lam * vr) / ((r2 + eta2) * (ri + rj)))
@@ -208,80 +210,161 @@ def _wcsph_walls(i, ax, ay, az, pr, rho0, wall_d, wall_n, dphi, h):
     return ax, ay, az
 
 
-@njit(parallel=True, cache=True, fastmath=True)
-def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma, thr, g, rho0,
-                 wall_d, wall_n, dphi, a, div):
-    """Symmetric pressure and viscosity accelerations (and optional surface tension) into ``a``;
-    into ``div`` the pair sum ``sum_j W'(r)/r (v_i - v_j).(x_i - x_j)`` the viscosity reads
-    anyway (times the particle volume: DFSPH's divergence, so its solver checks convergence in
-    this pass, ``dfsph.py``)."""
-    n = x.shape[0]
-    do_st = sigma > 0.0
-    tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0, dW/dr = 0) adds nothing, no branch
-    # the viscosity models as loop constants, so the pair loop is branch-free and vectorises
-    # (measured at 97k particles, 2 threads: 0.076 us per particle-step against 0.103 with
-    # the branches, results equal to round-off)
-    av, lam, eta2 = viscosity_coefficients(visc, m, h, alpha, c0, nu)
-    kelager = visc == VISC_KELAGER
-    for i in prange(n):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        zi = x[i, 2]
-        vxi = v[i, 0]
-        vyi = v[i, 1]
-        vzi = v[i, 2]
-        ri = rho[i]
-        pr = p[i] / (ri * ri)
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        cx = 0.0
-        cy = 0.0
-        cz = 0.0
-        cl = 0.0
-        dv = 0.0
-        for k in range(cnt[i]):
-            j = nbr[i, k]
-            rx = xi - x[j, 0]
-            ry = yi - x[j, 1]
-            rz = zi - x[j, 2]
-            r2 = rx * rx + ry * ry + rz * rz
+def _force_passes(KIND, VISC):
+    """``(wcsph_forces, wcsph_forces_half)`` for the kernel ``KIND`` (``kernels.KERNEL_NAMES``)
+    and the viscosity model ``VISC`` (``VISC_MODEL``), constants of the compiled code
+    (CONSTANT_MODELS); ``force_pass`` picks them."""
+
+    @njit(parallel=True, cache=True, fastmath=True)
+    def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, alpha, c0, nu, sigma, thr, g, rho0, wall_d,
+                     wall_n, dphi, a, div):
+        """Symmetric pressure and viscosity accelerations (and optional surface tension) into
+        ``a``; into ``div`` the pair sum ``sum_j W'(r)/r (v_i - v_j).(x_i - x_j)`` the viscosity
+        reads anyway (times the particle volume: DFSPH's divergence, so its solver checks
+        convergence in this pass, ``dfsph.py``)."""
+        kind = KIND
+        n = x.shape[0]
+        do_st = sigma > 0.0
+        tiny2 = (1e-9 * h) ** 2  # the self pair (r = 0, dW/dr = 0) adds nothing, no branch
+        # the viscosity models as loop constants, so the pair loop is branch-free and
+        # vectorises (measured at 97k particles, 2 threads: 0.076 us per particle-step against
+        # 0.103 with the branches, results equal to round-off)
+        av, lam, eta2 = viscosity_coefficients(VISC, m, h, alpha, c0, nu)
+        kelager = VISC == VISC_KELAGER
+        kel = nu * rho0 * m
+        xf = x.reshape(-1)
+        vf = v.reshape(-1)
+        for i in prange(n):
+            xi = (xf[3 * i], xf[3 * i + 1], xf[3 * i + 2])
+            vi = (vf[3 * i], vf[3 * i + 1], vf[3 * i + 2])
+            ri = rho[i]
+            pr = p[i] / (ri * ri)
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            cx = 0.0
+            cy = 0.0
+            cz = 0.0
+            cl = 0.0
+            dv = 0.0
+            for k in range(cnt[i]):
+                j = np.intp(nbr[i, k])
+                if do_st:
+                    rx = xi[0] - xf[3 * j]
+                    ry = xi[1] - xf[3 * j + 1]
+                    rz = xi[2] - xf[3 * j + 2]
+                    r2 = rx * rx + ry * ry + rz * rz
+                    vj = m / rho[j]
+                    gf = vj * poly6_grad_factor(r2, h)
+                    cx += gf * rx
+                    cy += gf * ry
+                    cz += gf * rz
+                    cl += vj * poly6_lap(r2, h)
+                # pressure, then artificial (approaching pairs only) or laminar viscosity
+                fx, fy, fz, d = _wcsph_pair(xf, vf, rho, p, xi, vi, ri, j, m, h, kind, pr, av,
+                                            lam, eta2, kelager, kel, tiny2)
+                ax += fx
+                ay += fy
+                az += fz
+                dv += d
+            ax, ay, az = _wcsph_walls(i, ax, ay, az, pr, rho0, wall_d, wall_n, dphi, h)
             if do_st:
-                vj = m / rho[j]
-                gf = vj * poly6_grad_factor(r2, h)
-                cx += gf * rx
-                cy += gf * ry
-                cz += gf * rz
-                cl += vj * poly6_lap(r2, h)
-            r, inv = pair_r(r2, tiny2)
-            gw = accurate_dwdr(kind, r, h) * inv  # grad W = gw * r_vec
-            rj = rho[j]
-            dvx = vxi - v[j, 0]
-            dvy = vyi - v[j, 1]
-            dvz = vzi - v[j, 2]
-            vr = dvx * rx + dvy * ry + dvz * rz
-            dv += gw * vr
-            # pressure, then artificial (approaching pairs only) or laminar viscosity
-            c = (-m * (pr + p[j] / (rj * rj))
-                 + (av * min(vr, 0.0) + lam * vr) / ((r2 + eta2) * (ri + rj)))
-            ax += c * gw * rx
-            ay += c * gw * ry
-            az += c * gw * rz
-            if kelager:
-                lv = nu * rho0 * m / (ri * rj) * viscosity_lap(r, h)
-                ax -= lv * dvx
-                ay -= lv * dvy
-                az -= lv * dvz
-        ax, ay, az = _wcsph_walls(i, ax, ay, az, pr, rho0, wall_d, wall_n, dphi, h)
-        if do_st:
-            tx, ty, tz = _surface(cx, cy, cz, cl, sigma, thr)
-            ax += tx / ri
-            ay += ty / ri
-            az += tz / ri
-        a[i, 0] = ax + g[0]
-        a[i, 1] = ay + g[1]
-        a[i, 2] = az + g[2]
-        div[i] = dv
+                tx, ty, tz = _surface(cx, cy, cz, cl, sigma, thr)
+                ax += tx / ri
+                ay += ty / ri
+                az += tz / ri
+            a[i, 0] = ax + g[0]
+            a[i, 1] = ay + g[1]
+            a[i, 2] = az + g[2]
+            div[i] = dv
+
+    @njit(parallel=True, cache=True, fastmath=True)
+    def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, alpha, c0, nu, g, rho0,
+                          wall_d, wall_n, dphi, acc, a, div):
+        """``wcsph_forces`` without surface tension, over half lists
+        (``density.summation_density_half`` explains ``cnt``, ``one`` and ``rows``): run ``g``
+        adds each pair's term to i and minus it to ``acc[j]`` ((n, 4) zeros, left zero: a and
+        div) for j in the run; then the walls and gravity for the run's particles. Writes a,
+        div."""
+        kind = KIND
+        tiny2 = (1e-9 * h) ** 2
+        av, lam, eta2 = viscosity_coefficients(VISC, m, h, alpha, c0, nu)
+        kelager = VISC == VISC_KELAGER
+        kel = nu * rho0 * m
+        xf = x.reshape(-1)
+        vf = v.reshape(-1)
+        af = acc.reshape(-1)
+        for q in prange(rows.shape[0] - 1):
+            b = np.empty((4, nbr.shape[1]))  # the row's pair terms (SPLIT_ROWS)
+            for i in range(rows[q], rows[q + 1]):
+                xi = (xf[3 * i], xf[3 * i + 1], xf[3 * i + 2])
+                vi = (vf[3 * i], vf[3 * i + 1], vf[3 * i + 2])
+                ri = rho[i]
+                pr = p[i] / (ri * ri)
+                ax = 0.0
+                ay = 0.0
+                az = 0.0
+                dv = 0.0
+                own = cnt[i]
+                for k in range(own + one[i]):
+                    fx, fy, fz, d = _wcsph_pair(xf, vf, rho, p, xi, vi, ri, np.intp(nbr[i, k]), m,
+                                                h, kind, pr, av, lam, eta2, kelager, kel, tiny2)
+                    ax += fx
+                    ay += fy
+                    az += fz
+                    dv += d
+                    b[0, k] = fx
+                    b[1, k] = fy
+                    b[2, k] = fz
+                    b[3, k] = d
+                for k in range(own):  # j's share (the one-sided entries after them: i's only)
+                    e = 4 * np.intp(nbr[i, k])
+                    af[e] -= b[0, k]
+                    af[e + 1] -= b[1, k]
+                    af[e + 2] -= b[2, k]
+                    af[e + 3] += b[3, k]
+                e = 4 * i
+                af[e] += ax
+                af[e + 1] += ay
+                af[e + 2] += az
+                af[e + 3] += dv
+            for i in range(rows[q], rows[q + 1]):
+                e = 4 * i
+                ax, ay, az = _wcsph_walls(i, af[e], af[e + 1], af[e + 2],
+                                          p[i] / (rho[i] * rho[i]), rho0, wall_d, wall_n, dphi, h)
+                a[i, 0] = ax + g[0]
+                a[i, 1] = ay + g[1]
+                a[i, 2] = az + g[2]
+                div[i] = af[e + 3]
+                for d in range(4):
+                    af[e + d] = 0.0
+
+    return wcsph_forces, wcsph_forces_half
+
+
+# CONSTANT_MODELS: the force pass compiled once per (kernel, viscosity model), both constants
+# of the compiled code (as DFSPH's first pass, ``dfsph`` KERNEL_CONSTANT): with them runtime
+# arguments, the vectorised pair loop of the half pass computed both kernels and Kelager's
+# viscosity Laplacian, then selected. A 97k block (the bench's), 2 threads, best of 41
+# alternating in one process: 7.07 -> 6.28 ms (the kernel alone a constant: 7.15 -> 6.96), the
+# same sums. Module attributes ``wcsph_forces_<kernel>_<viscosity>`` and
+# ``wcsph_forces_half_<kernel>_<viscosity>``, so that ``force_pass`` reads them at each call
+# (``benchmarks/peer_kernels.py`` wraps them); each compiles on its first call only.
+_KERNEL_TAGS = {KERNEL_CUBIC: "cubic", KERNEL_WENDLAND: "wendland"}
+_VISC_TAGS = {VISC_KELAGER: "kelager", VISC_ARTIFICIAL: "artificial", VISC_LAMINAR: "laminar"}
+for _kind, _kt in _KERNEL_TAGS.items():
+    for _visc, _vt in _VISC_TAGS.items():
+        (globals()[f"wcsph_forces_{_kt}_{_vt}"],
+         globals()[f"wcsph_forces_half_{_kt}_{_vt}"]) = _force_passes(_kind, _visc)
+
+
+def force_pass(kind: int, visc: int, half: bool):
+    """The WCSPH force pass (``wcsph_forces``, or ``wcsph_forces_half`` for half lists) compiled
+    for kernel ``kind`` and viscosity model ``visc``; called as ``wcsph_forces(x, v, rho, p,
+    nbr, cnt, m, h, alpha, ...)``, without them. A kernel other than Wendland is the cubic
+    spline (``FluidParams`` accepts no other)."""
+    name = "wcsph_forces_half" if half else "wcsph_forces"
+    return globals()[f"{name}_{_KERNEL_TAGS.get(kind, 'cubic')}_{_VISC_TAGS[visc]}"]
 
 
 # SPLIT_ROWS: a half-list pass whose pair terms are costly (this force pass, DFSPH's first pass)
@@ -291,61 +374,6 @@ def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, kind, visc, alpha, c0, nu, sigma,
 # process): this pass 1.2x faster, DFSPH's first pass 1.2x; the passes that only gather a few
 # operands (summation density, DFSPH's apply and force passes) were 1.03-1.14x slower so, and
 # keep one loop.
-
-
-@njit(parallel=True, cache=True, fastmath=True)
-def wcsph_forces_half(x, v, rho, p, nbr, cnt, one, rows, m, h, kind, visc, alpha, c0, nu, g,
-                      rho0, wall_d, wall_n, dphi, acc, a, div):
-    """``wcsph_forces`` without surface tension, over half lists (``summation_density_half``
-    explains ``cnt``, ``one`` and ``rows``): run ``g`` adds each pair's term to i and minus it
-    to ``acc[j]`` ((n, 4) zeros, left zero: a and div) for j in the run; then the walls and
-    gravity for the run's particles. Writes a, div."""
-    tiny2 = (1e-9 * h) ** 2
-    av, lam, eta2 = viscosity_coefficients(visc, m, h, alpha, c0, nu)
-    kelager = visc == VISC_KELAGER
-    kel = nu * rho0 * m
-    for q in prange(rows.shape[0] - 1):
-        b = np.empty((4, nbr.shape[1]))  # the row's pair terms (SPLIT_ROWS)
-        for i in range(rows[q], rows[q + 1]):
-            xi = (x[i, 0], x[i, 1], x[i, 2])
-            vi = (v[i, 0], v[i, 1], v[i, 2])
-            ri = rho[i]
-            pr = p[i] / (ri * ri)
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-            dv = 0.0
-            own = cnt[i]
-            for k in range(own + one[i]):
-                fx, fy, fz, d = _wcsph_pair(x, v, rho, p, xi, vi, ri, nbr[i, k], m, h, kind, pr,
-                                            av, lam, eta2, kelager, kel, tiny2)
-                ax += fx
-                ay += fy
-                az += fz
-                dv += d
-                b[0, k] = fx
-                b[1, k] = fy
-                b[2, k] = fz
-                b[3, k] = d
-            for k in range(own):  # j's share (the one-sided entries after them: i's only)
-                j = nbr[i, k]
-                acc[j, 0] -= b[0, k]
-                acc[j, 1] -= b[1, k]
-                acc[j, 2] -= b[2, k]
-                acc[j, 3] += b[3, k]
-            acc[i, 0] += ax
-            acc[i, 1] += ay
-            acc[i, 2] += az
-            acc[i, 3] += dv
-        for i in range(rows[q], rows[q + 1]):
-            ax, ay, az = _wcsph_walls(i, acc[i, 0], acc[i, 1], acc[i, 2],
-                                      p[i] / (rho[i] * rho[i]), rho0, wall_d, wall_n, dphi, h)
-            a[i, 0] = ax + g[0]
-            a[i, 1] = ay + g[1]
-            a[i, 2] = az + g[2]
-            div[i] = acc[i, 3]
-            for d in range(4):
-                acc[i, d] = 0.0
 
 
 @njit(cache=True, fastmath=True, inline="always")

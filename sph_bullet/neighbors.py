@@ -367,6 +367,7 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
     ny = box[4]
     nz = box[5]
     nty = (ny + TILE - 1) // TILE
+    xf = x.reshape(-1)  # flat rows (dfsph FLAT_ROWS)
     for c in prange(bounds.shape[0] - 1):
         size = 512
         cid, cxs, cys, czs, r2s, sel = _scratch(size)
@@ -390,12 +391,13 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
                     row = _row(y, z, nty) * nx
                     for j in range(cell_start[row + x0], cell_start[row + x1 + 1]):
                         cid[nc] = j
-                        cxs[nc] = x[j, 0]
-                        cys[nc] = x[j, 1]
-                        czs[nc] = x[j, 2]
+                        cxs[nc] = xf[3 * j]
+                        cys[nc] = xf[3 * j + 1]
+                        czs[nc] = xf[3 * j + 2]
                         nc += 1
             for i in range(i0, i1):
-                k = _select(x[i, 0], x[i, 1], x[i, 2], cid, cxs, cys, czs, nc, h2, r2s, sel)
+                k = _select(xf[3 * i], xf[3 * i + 1], xf[3 * i + 2], cid, cxs, cys, czs, nc, h2,
+                            r2s, sel)
                 _store(i, sel, k, nbr, cnt, overflow)
 
 
@@ -468,6 +470,7 @@ def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, one, incoming
     runs = foreign.shape[0]
     width = nbr.shape[1]
     room = foreign.shape[1]
+    xf = x.reshape(-1)  # flat rows (dfsph FLAT_ROWS: 10.8 -> 10.3 ms at the peer)
     for gr in prange(runs):
         lo, hi = run_bounds(cell_start, bounds, runs, gr)
         nf = 0
@@ -497,16 +500,16 @@ def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, one, incoming
                             continue
                         for j in range(j0, j1):
                             cid[nc] = j
-                            cxs[nc] = x[j, 0]
-                            cys[nc] = x[j, 1]
-                            czs[nc] = x[j, 2]
+                            cxs[nc] = xf[3 * j]
+                            cys[nc] = xf[3 * j + 1]
+                            czs[nc] = xf[3 * j + 2]
                             nc += 1
                 if q == 0 and total > size:
                     size = 2 * total
                     cid, cxs, cys, czs, r2s, sel = _scratch(size)
             for i in range(i0, i1):
-                k = _select(x[i, 0], x[i, 1], x[i, 2], cid, cxs, cys, czs, nc, h2, r2s, sel,
-                            i - i0 + 1)
+                k = _select(xf[3 * i], xf[3 * i + 1], xf[3 * i + 2], cid, cxs, cys, czs, nc, h2,
+                            r2s, sel, i - i0 + 1)
                 if k > width:
                     overflow[0] = max(overflow[0], k)
                     k = width

@@ -26,8 +26,7 @@ import numpy as np
 
 from .density import (DENSITY_KERNEL, linear_eos, summation_density,
                       summation_density_half, tait_eos)
-from .forces import (VISC_MODEL, seed_forces, wall_hydrostatic, wall_viscosity, wcsph_forces,
-                     wcsph_forces_half)
+from .forces import VISC_MODEL, force_pass, seed_forces, wall_hydrostatic, wall_viscosity
 from .integrate import (euler_step, fast_free, free_allowance, leapfrog_step, max_norms,
                         split_speeds, stable_dt)
 from .kernels import KERNEL_NAMES, wall_moment_table, wall_tables, wall_viscosity_table
@@ -74,17 +73,15 @@ class WCSPHSolver:
         with t("pressure"):
             tait_eos(s.rho, P.rest_density, P.stiffness, P.gamma, P.clamp_negative_pressure, s.p)
         with t("forces"):
+            forces = force_pass(KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], G.half)
             if G.half:
-                wcsph_forces_half(s.x, s.v, s.rho, s.p, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, P.h,
-                                  KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha,
-                                  P.c0, P.viscosity / P.rest_density, f.g, P.rest_density,
-                                  f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
+                forces(s.x, s.v, s.rho, s.p, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, P.h, P.alpha,
+                       P.c0, P.viscosity / P.rest_density, f.g, P.rest_density, f.walls.ds,
+                       f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
             else:
-                wcsph_forces(s.x, s.v, s.rho, s.p, G.nbr, G.cnt, s.mass, P.h,
-                             KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model], P.alpha,
-                             P.c0, P.viscosity / P.rest_density, P.surface_tension,
-                             P.surface_threshold, f.g, P.rest_density, f.walls.ds, f.walls.g,
-                             f.dphi, s.a, f.div)
+                forces(s.x, s.v, s.rho, s.p, G.nbr, G.cnt, s.mass, P.h, P.alpha, P.c0,
+                       P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold, f.g,
+                       P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a, f.div)
             f.wall_hydrostatic(s.a)
             f.wall_viscosity(s.a)
         f.integrate(dt)
@@ -257,7 +254,9 @@ class FluidSolver:
         """Put every per-particle array into ``order`` (kept lists no longer apply)."""
         self._built_for = None
         s = self.state
-        for name in ("x", "v", "a"):
+        # not ``a``: every solver's force pass rewrites it before the step reads it, and the
+        # step bound reads only its largest norm (0.24 ms of the peer dam break's step)
+        for name in ("x", "v"):
             arr = getattr(s, name)
             gather_rows(arr, order, self._s3)
             setattr(s, name, self._s3)

@@ -6,7 +6,7 @@ import pytest
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
 from sph_bullet.params import ConfigError
 from sph_bullet.density import DENSITY_KERNEL, summation_density
-from sph_bullet.forces import VISC_MODEL, seed_forces, wcsph_forces
+from sph_bullet.forces import VISC_MODEL, force_pass, seed_forces
 from sph_bullet.kernels import KERNEL_NAMES
 
 S = 0.02
@@ -44,14 +44,58 @@ def test_pairwise_forces_conserve_momentum(preset, visc):
         seed_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, 1e-3, 0.0,
                     7.0, 0.0, g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, a, f.dv)
     else:
-        wcsph_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h,
-                     KERNEL_NAMES[P.kernel], VISC_MODEL[visc], 0.1, P.c0, 1e-3, 0.0, 7.0,
-                     g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, a, np.empty(s.n))
+        force_pass(KERNEL_NAMES[P.kernel], VISC_MODEL[visc], False)(
+            s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, 0.1, P.c0, 1e-3, 0.0,
+            7.0, g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, a, np.empty(s.n))
     total = (s.mass * a).sum(axis=0)
     scale = np.abs(s.mass * a).sum()
     assert scale > 0
     # antisymmetric pair terms: the sum cancels to round-off (1e-10 relative)
     assert np.all(np.abs(total) <= 1e-10 * scale)
+
+
+@pytest.mark.parametrize("kernel,visc", [("wendland", "artificial"), ("cubic", "laminar")])
+def test_force_pass_is_compiled_for_the_kernel_and_viscosity_model(kernel, visc):
+    """``force_pass`` picks the pass compiled for the scene's kernel and viscosity model (both
+    constants of the compiled code, CONSTANT_MODELS): its accelerations are the pair sum in
+    NumPy with that kernel and model, and the other kernel's pass gives others."""
+    from sph_bullet.kernels import cubic_dwdr, wendland_dwdr
+    f = _random_cloud("wcsph")
+    s, P, g0 = f.state, f.params, np.zeros(3)
+    m, h, nu = s.mass, P.h, 1e-3
+    kind, model = KERNEL_NAMES[kernel], VISC_MODEL[visc]
+
+    def run(k):
+        a = np.zeros_like(s.x)
+        force_pass(k, model, False)(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, m, h, 0.1,
+                                    P.c0, nu, 0.0, 7.0, g0, P.rest_density, f.walls.d,
+                                    f.walls.n, f.dphi, a, np.empty(s.n))
+        return a
+
+    dwdr = np.vectorize(wendland_dwdr if kernel == "wendland" else cubic_dwdr)
+    hs = 0.5 * h
+    av = 2.0 * m * 0.1 * P.c0 * hs if visc == "artificial" else 0.0
+    lam = 20.0 * nu * m if visc == "laminar" else 0.0
+    ref = np.zeros_like(s.x)
+    for i in range(0, s.n, max(1, s.n // 60)):
+        js = f.grid.nbr[i, :f.grid.cnt[i]]
+        js = js[js != i]
+        rv = s.x[i] - s.x[js]
+        r2 = (rv * rv).sum(1)
+        r = np.sqrt(r2)
+        vr = ((s.v[i] - s.v[js]) * rv).sum(1)
+        rj = s.rho[js]
+        c = dwdr(r, h) / r * (-m * (s.p[i] / s.rho[i] ** 2 + s.p[js] / rj ** 2)
+                              + (av * np.minimum(vr, 0.0) + lam * vr)
+                              / ((r2 + 0.01 * hs * hs) * (s.rho[i] + rj)))
+        ref[i] = (c[:, None] * rv).sum(0)
+    rows = np.arange(0, s.n, max(1, s.n // 60))
+    a = run(kind)
+    scale = np.abs(ref[rows]).max()
+    assert scale > 0
+    assert np.abs(a[rows] - ref[rows]).max() < 1e-9 * scale
+    other = run(KERNEL_NAMES["cubic" if kernel == "wendland" else "wendland"])
+    assert np.abs(other[rows] - ref[rows]).max() > 0.05 * scale
 
 
 @pytest.mark.parametrize("preset", ["seed", "wcsph", "dfsph"])
@@ -401,9 +445,10 @@ def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
                             w.ds, w.g, f.phi, f.dphi, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n),
                             np.zeros(n), np.zeros((n, 3)), gw)
     a_ref, div_ref = np.zeros((n, 3)), np.zeros(n)
-    wcsph_forces(s.x, s.v, s.rho, np.zeros(n), f.grid.nbr, f.grid.cnt, s.mass, P.h, kind,
-                 VISC_MODEL[model], P.alpha, P.c0, P.viscosity / P.rest_density, 0.0, 0.0, f.g,
-                 P.rest_density, w.ds, w.g, f.dphi, a_ref, div_ref)
+    force_pass(kind, VISC_MODEL[model], False)(
+        s.x, s.v, s.rho, np.zeros(n), f.grid.nbr, f.grid.cnt, s.mass, P.h, P.alpha, P.c0,
+        P.viscosity / P.rest_density, 0.0, 0.0, f.g, P.rest_density, w.ds, w.g, f.dphi, a_ref,
+        div_ref)
     hs = 0.5 * P.h
     av = 2.0 * s.mass * P.alpha * P.c0 * hs if model == "artificial" else 0.0
     lam = 20.0 * P.viscosity / P.rest_density * s.mass if model == "laminar" else 0.0

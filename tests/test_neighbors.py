@@ -180,8 +180,9 @@ def test_water_in_one_corner_of_the_box_is_shared_between_threads():
 
 def test_solver_reorder_permutes_every_per_particle_array_alike():
     """``FluidSolver.reorder`` (and ``WallData.reorder``, through ``permute``/``permute_rows``):
-    every per-particle array, the state's, the solver's and each collider's wall answers,
-    becomes ``arr[order]``; no row of one particle lands beside another's."""
+    every per-particle array that the next step reads, the state's, the solver's and each
+    collider's wall answers, becomes ``arr[order]``; no row of one particle lands beside
+    another's. The accelerations, which every force pass rewrites first, stay as they were."""
     from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
     from sph_bullet.walls import WallData
     P = FluidParams.from_preset("wcsph", spacing=0.02, height=0.2)
@@ -190,17 +191,20 @@ def test_solver_reorder_permutes_every_per_particle_array_alike():
     s, n = f.state, f.state.n
     rng = np.random.default_rng(5)
     f.walls = WallData(2, n)
-    arrays = {"x": s.x, "v": s.v, "a": s.a, "rho": s.rho, "p": s.p, "a_prev": f.a_prev,
+    arrays = {"x": s.x, "v": s.v, "rho": s.rho, "p": s.p, "a_prev": f.a_prev,
               "d": f.walls.d, "ds": f.walls.ds, "g": f.walls.g, "n": f.walls.n,
               "wv": f.walls.v}
     for arr in arrays.values():
         arr[...] = rng.normal(size=arr.shape)
     s.ids[:] = rng.permutation(n)
+    s.a[...] = rng.normal(size=s.a.shape)
+    a_before = s.a.copy()
     before = {k: a.copy() for k, a in arrays.items()}
     ids = s.ids.copy()
     order = rng.permutation(n)
     f.reorder(order)
-    now = {"x": s.x, "v": s.v, "a": s.a, "rho": s.rho, "p": s.p, "a_prev": f.a_prev,
+    assert np.array_equal(s.a, a_before)
+    now = {"x": s.x, "v": s.v, "rho": s.rho, "p": s.p, "a_prev": f.a_prev,
            "d": f.walls.d, "ds": f.walls.ds, "g": f.walls.g, "n": f.walls.n, "wv": f.walls.v}
     for k, a in now.items():
         want = before[k][:, order] if k in ("d", "ds", "g", "n", "wv") else before[k][order]
