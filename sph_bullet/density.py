@@ -106,3 +106,18 @@ def tait_eos(rho, rho0, b, gamma, clamp, p):
         if clamp and pi < 0.0:
             pi = 0.0
         p[i] = pi
+
+
+@njit(parallel=True, cache=True)
+def compression(rho, rho0):
+    """(mean, max) of ``max(rho / rho0 - 1, 0)``, the density error as SPlisHSPlasH reports it
+    (compression only), in one parallel pass: the peer dam break's benchmark reads it after
+    every step (NumPy's two temporaries and two reductions took 0.35 ms of a 60 ms step)."""
+    n = rho.shape[0]
+    total = 0.0
+    most = 0.0
+    for i in prange(n):
+        e = max(rho[i] / rho0 - 1.0, 0.0)
+        total += e
+        most = max(most, e)
+    return (total / n, most) if n else (0.0, 0.0)

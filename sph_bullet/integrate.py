@@ -44,21 +44,31 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True, fastmath=True)
 def euler_step(x, v, a, dv, dt):
-    for i in prange(x.shape[0]):
-        for d in range(3):
-            vi = v[i, d] + dv[i, d] + dt * a[i, d]
-            v[i, d] = vi
-            x[i, d] += dt * vi
+    """Symplectic Euler over the (n, 3) arrays flattened (one vectorised loop, as
+    ``dfsph.kick``)."""
+    xf = x.reshape(-1)
+    vf = v.reshape(-1)
+    af = a.reshape(-1)
+    df = dv.reshape(-1)
+    for i in prange(xf.shape[0]):
+        vi = vf[i] + df[i] + dt * af[i]
+        vf[i] = vi
+        xf[i] += dt * vi
 
 
 @njit(parallel=True, cache=True, fastmath=True)
 def leapfrog_step(x, v, a, a_prev, dv, dt, dt_prev):
-    for i in prange(x.shape[0]):
-        for d in range(3):
-            vi = v[i, d] + 0.5 * dt_prev * (a[i, d] - a_prev[i, d]) + dv[i, d]
-            x[i, d] += dt * vi + 0.5 * dt * dt * a[i, d]
-            v[i, d] = vi + dt * a[i, d]
-            a_prev[i, d] = a[i, d]
+    """Kick-drift-kick Leapfrog (module doc) over the arrays flattened, as ``euler_step``."""
+    xf = x.reshape(-1)
+    vf = v.reshape(-1)
+    af = a.reshape(-1)
+    pf = a_prev.reshape(-1)
+    df = dv.reshape(-1)
+    for i in prange(xf.shape[0]):
+        vi = vf[i] + 0.5 * dt_prev * (af[i] - pf[i]) + df[i]
+        xf[i] += dt * vi + 0.5 * dt * dt * af[i]
+        vf[i] = vi + dt * af[i]
+        pf[i] = af[i]
 
 
 @njit(parallel=True, cache=True, fastmath=True)

@@ -294,8 +294,10 @@ class Simulation:
 
     def _advance(self, dt: float):
         """The fluid's step of ``dt`` after ``_collide``, the bodies' coupling, the guard."""
+        couple = bool(self.bodies or self.measure_wall_forces)
+        self.fluid.keep_wall_velocities = couple  # the velocities the reaction reads
         self.fluid.step(dt)
-        if self.bodies or self.measure_wall_forces:
+        if couple:
             with self.timer("coupling"):
                 self._contact /= dt  # impulses (N s) of _collide to forces over this step
                 self._couple(dt)

@@ -24,7 +24,7 @@ import warnings
 
 import numpy as np
 
-from .density import (DENSITY_KERNEL, linear_eos, summation_density,
+from .density import (DENSITY_KERNEL, compression, linear_eos, summation_density,
                       summation_density_half, tait_eos)
 from .forces import VISC_MODEL, force_pass, seed_forces, wall_hydrostatic, wall_viscosity
 from .integrate import (euler_step, fast_free, free_allowance, leapfrog_step, max_norms,
@@ -114,6 +114,12 @@ class FluidSolver:
                  walls: WallData | None = None, timer: PhaseTimer | None = None):
         self.params = params
         self.state = state
+        # the passes index the (n, 3) arrays flattened (``dfsph`` FLAT_ROWS): a state made by
+        # hand with other layouts or dtypes gets float64 C-contiguous copies (the documented form)
+        for name in ("x", "v", "a", "rho", "p"):
+            arr = getattr(state, name)
+            if arr.dtype != np.float64 or not arr.flags.c_contiguous:
+                setattr(state, name, np.ascontiguousarray(arr, dtype=np.float64))
         self.g = np.asarray(gravity, dtype=np.float64).copy()
         self.walls = walls if walls is not None else WallData(0, state.n)
         self.timer = timer or PhaseTimer()
@@ -147,6 +153,9 @@ class FluidSolver:
         self.dv = np.zeros_like(state.x)
         self.div = np.zeros(state.n)  # the force pass's pair divergence sum (wcsph_forces)
         self.v_walls = np.zeros_like(state.x)  # velocities the walls' viscosity read this step
+        # whether to keep them: only a wall reaction reads them (``Simulation`` sets it for
+        # the steps it measures one in; a (n, 3) copy, 0.1-0.2 ms of the peer's step)
+        self.keep_wall_velocities = False
         self.a_prev = state.a.copy()
         self._s3 = np.empty_like(state.x)
         self._s1 = np.empty(state.n)
@@ -289,10 +298,11 @@ class FluidSolver:
 
     def wall_viscosity(self, a):
         """Add the walls' artificial viscosity to ``a`` (when on); keeps the velocities it
-        read (``v_walls``) for the walls' reaction."""
+        read (``v_walls``) for the walls' reaction when ``keep_wall_velocities``."""
         P = self.params
         if self.walls.count and self.knn.shape[0] > 1:
-            self.v_walls[:] = self.state.v
+            if self.keep_wall_velocities:
+                self.v_walls[:] = self.state.v
             wall_viscosity(self.state.v, self.state.rho, self.walls.ds, self.walls.g,
                            self.walls.v, self.knn, P.alpha, P.c0, P.h, P.rest_density, a)
 
@@ -375,5 +385,5 @@ class FluidSolver:
     # -- diagnostics ----------------------------------------------------------------------
     def density_error(self) -> tuple[float, float]:
         """(mean, max) of max(rho/rho0 - 1, 0): compression only, as SPlisHSPlasH reports."""
-        e = np.maximum(self.state.rho / self.params.rest_density - 1.0, 0.0)
-        return (float(e.mean()), float(e.max())) if e.size else (0.0, 0.0)
+        mean, most = compression(self.state.rho, float(self.params.rest_density))
+        return float(mean), float(most)

@@ -462,6 +462,42 @@ def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
     sim.close()
 
 
+def test_density_error_is_the_mean_and_largest_compression():
+    """``FluidSolver.density_error`` (``density.compression``, one parallel pass) against NumPy:
+    the mean and the largest ``max(rho/rho0 - 1, 0)``, stretched particles counting zero; an
+    empty fluid gives zeros."""
+    from sph_bullet.density import compression
+    rho = np.random.default_rng(3).uniform(950.0, 1060.0, 100_001)
+    e = np.maximum(rho / 1000.0 - 1.0, 0.0)
+    mean, most = compression(rho, 1000.0)
+    assert mean == pytest.approx(e.mean(), rel=1e-12) and most == e.max()
+    assert 0.0 < mean < most
+    assert compression(np.zeros(0), 1000.0) == (0.0, 0.0)
+    f = _solver("dfsph")
+    f.state.rho[:] = 1000.0
+    f.state.rho[3] = 1002.0
+    assert f.density_error() == (pytest.approx(0.002 / f.state.n), pytest.approx(0.002))
+
+
+@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
+def test_a_hand_made_state_in_fortran_order_steps_as_the_c_ordered_one(preset):
+    """A ``FluidState`` built by hand from Fortran-ordered (non C-contiguous) arrays: the solver
+    takes C-contiguous float64 copies (the passes index the rows flattened), and five steps
+    give the positions of the same state built with ``from_positions``."""
+    from sph_bullet.state import FluidState
+    a = _solver(preset, jitter=0.2)
+    st = a.state
+    b_state = FluidState(np.asfortranarray(st.x), np.asfortranarray(st.v),
+                         np.asfortranarray(st.a), st.rho.astype(np.float32), st.p.copy(),
+                         st.ids.copy(), st.mass)
+    b = FluidSolver(a.params, b_state)
+    assert b.state.x.flags.c_contiguous and b.state.rho.dtype == np.float64
+    for f in (a, b):
+        for _ in range(5):
+            f.step(f.plan()[0])
+    np.testing.assert_allclose(b.state.x, a.state.x, rtol=0, atol=1e-12)
+
+
 def test_scan_state_matches_numpy():
     """The run guard's one-pass scan (escapes, first non-finite particle, largest |v|^2) against
     numpy, on 200k particles with NaNs and infs planted (both threads reduce)."""
