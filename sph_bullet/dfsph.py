@@ -59,7 +59,7 @@ from numba import njit, prange
 
 from .forces import VISC_MODEL, force_pass, viscosity_coefficients
 from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, KERNEL_WENDLAND, accurate_dwdr,
-                      accurate_w, pair_r, table_lookup)
+                      accurate_w, pair_r, row3, table_lookup)
 
 
 # The warm start applies this share of the last step's stiffness: measured on the peer dam
@@ -158,12 +158,6 @@ def _force_pair(xf, vf, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol, av, lam, eta
     return c * rx, c * ry, c * rz, gw * vr
 
 
-@njit(cache=True, inline="always")
-def _own(af, i):
-    """Particle i's row of a flattened (n, 3) array as a tuple (FLAT_ROWS)."""
-    return af[3 * i], af[3 * i + 1], af[3 * i + 2]
-
-
 @njit(cache=True, fastmath=True, inline="always")
 def _begin_finish(i, w, sx, sy, sz, sq, dv, ax, ay, az, ki, m, h, rho0, wall_d, wall_n, phi,
                   dphi, dt, rho, alpha, div, dv_warm):
@@ -251,8 +245,8 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
     vf = v.reshape(-1)
     total = 0.0
     for i in prange(n):
-        xi = _own(xf, i)
-        vi = _own(vf, i)
+        xi = row3(xf, i)
+        vi = row3(vf, i)
         div = 0.0
         for k in range(cnt[i]):
             div += _div_pair(xf, vf, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k)
@@ -269,7 +263,7 @@ def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, dt):
     from the pair cache of ``dfsph_begin``)."""
     xf = x.reshape(-1)
     for i in prange(x.shape[0]):
-        xi = _own(xf, i)
+        xi = row3(xf, i)
         ki = k_in[i]
         ax = 0.0
         ay = 0.0
@@ -298,8 +292,8 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
     xf = x.reshape(-1)
     vf = v.reshape(-1)
     for i in prange(x.shape[0]):
-        xi = _own(xf, i)
-        vi = _own(vf, i)
+        xi = row3(xf, i)
+        vi = row3(vf, i)
         ri = rho[i]
         ax = 0.0
         ay = 0.0
@@ -345,8 +339,8 @@ def _first_passes(KIND):
         xf = x.reshape(-1)
         vf = v.reshape(-1)
         for i in prange(x.shape[0]):
-            xi = _own(xf, i)
-            vi = _own(vf, i)
+            xi = row3(xf, i)
+            vi = row3(vf, i)
             ki = k_warm[i]
             w = 0.0
             sx = 0.0
@@ -390,8 +384,8 @@ def _first_passes(KIND):
         for q in prange(rows.shape[0] - 1):
             b = np.empty((7, nbr.shape[1]))  # the row's W, V grad W, |V grad W|^2, div, k_i + k_j
             for i in range(rows[q], rows[q + 1]):
-                xi = _own(xf, i)
-                vi = _own(vf, i)
+                xi = row3(xf, i)
+                vi = row3(vf, i)
                 ki = k_warm[i]
                 w = 0.0
                 sx = 0.0
@@ -487,8 +481,8 @@ def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wa
     total = 0.0
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            xi = _own(xf, i)
-            vi = _own(vf, i)
+            xi = row3(xf, i)
+            vi = row3(vf, i)
             div = 0.0
             own = cnt[i]
             for k in range(own):  # LOOP_SPLIT
@@ -519,7 +513,7 @@ def dfsph_apply_half(x, v, nbr, cnt, one, rows, gw_pair, h, k_in, wall_d, wall_n
     af = acc.reshape(-1)
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            xi = _own(xf, i)
+            xi = row3(xf, i)
             ki = k_in[i]
             ax = 0.0
             ay = 0.0
@@ -556,8 +550,8 @@ def dfsph_forces_half(x, v, rho, nbr, cnt, one, rows, gw_pair, inv_vol, av, lam,
     af = acc.reshape(-1)
     for q in prange(rows.shape[0] - 1):
         for i in range(rows[q], rows[q + 1]):
-            xi = _own(xf, i)
-            vi = _own(vf, i)
+            xi = row3(xf, i)
+            vi = row3(vf, i)
             ri = rho[i]
             ax = 0.0
             ay = 0.0

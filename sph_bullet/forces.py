@@ -59,7 +59,8 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import (KERNEL_CUBIC, KERNEL_WENDLAND, accurate_dwdr, pair_r, poly6,
-                      poly6_grad_factor, poly6_lap, spiky_dwdr, table_lookup, viscosity_lap)
+                      poly6_grad_factor, poly6_lap, row3, spiky_dwdr, table_lookup,
+                      viscosity_lap)
 
 VISC_KELAGER = 0
 VISC_ARTIFICIAL = 1
@@ -235,8 +236,8 @@ def _force_passes(KIND, VISC):
         xf = x.reshape(-1)
         vf = v.reshape(-1)
         for i in prange(n):
-            xi = (xf[3 * i], xf[3 * i + 1], xf[3 * i + 2])
-            vi = (vf[3 * i], vf[3 * i + 1], vf[3 * i + 2])
+            xi = row3(xf, i)
+            vi = row3(vf, i)
             ri = rho[i]
             pr = p[i] / (ri * ri)
             ax = 0.0
@@ -297,8 +298,8 @@ def _force_passes(KIND, VISC):
         for q in prange(rows.shape[0] - 1):
             b = np.empty((4, nbr.shape[1]))  # the row's pair terms (SPLIT_ROWS)
             for i in range(rows[q], rows[q + 1]):
-                xi = (xf[3 * i], xf[3 * i + 1], xf[3 * i + 2])
-                vi = (vf[3 * i], vf[3 * i + 1], vf[3 * i + 2])
+                xi = row3(xf, i)
+                vi = row3(vf, i)
                 ri = rho[i]
                 pr = p[i] / (ri * ri)
                 ax = 0.0

@@ -156,6 +156,13 @@ def pair_r(r2, tiny2):
     return r2 * inv, inv
 
 
+@njit(cache=True, inline="always")
+def row3(af, i):
+    """Particle i's row of a flattened (n, 3) array as a tuple (the pair passes' flat rows,
+    ``dfsph`` FLAT_ROWS)."""
+    return af[3 * i], af[3 * i + 1], af[3 * i + 2]
+
+
 # --- wall integrals -----------------------------------------------------------------------
 
 # Wall tables.  For a planar wall at distance d behind which the fluid is missing:
