@@ -58,9 +58,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import (KERNEL_CUBIC, KERNEL_WENDLAND, accurate_dwdr, pair_r, poly6,
-                      poly6_grad_factor, poly6_lap, row3, spiky_dwdr, table_lookup,
-                      viscosity_lap)
+from .kernels import (KERNEL_NAMES, accurate_dwdr, pair_r, poly6, poly6_grad_factor,
+                      poly6_lap, row3, spiky_dwdr, table_lookup, viscosity_lap)
 
 VISC_KELAGER = 0
 VISC_ARTIFICIAL = 1
@@ -211,6 +210,15 @@ def _wcsph_walls(i, ax, ay, az, pr, rho0, wall_d, wall_n, dphi, h):
     return ax, ay, az
 
 
+# SPLIT_ROWS: a half-list pass whose pair terms are costly (this force pass, DFSPH's first pass)
+# takes a row in two loops: the pair terms into i's sums and a row buffer, a loop without
+# stores to other particles that vectorises as a full-list pass does, then j's shares from the
+# buffer. Measured on the peer dam break's state at t = 0.35 s (125k particles, 2 threads, one
+# process): this pass 1.2x faster, DFSPH's first pass 1.2x; the passes that only gather a few
+# operands (summation density, DFSPH's apply and force passes) were 1.03-1.14x slower so, and
+# keep one loop.
+
+
 def _force_passes(KIND, VISC):
     """``(wcsph_forces, wcsph_forces_half)`` for the kernel ``KIND`` (``kernels.KERNEL_NAMES``)
     and the viscosity model ``VISC`` (``VISC_MODEL``), constants of the compiled code
@@ -351,12 +359,13 @@ def _force_passes(KIND, VISC):
 # same sums. Module attributes ``wcsph_forces_<kernel>_<viscosity>`` and
 # ``wcsph_forces_half_<kernel>_<viscosity>``, so that ``force_pass`` reads them at each call
 # (``benchmarks/peer_kernels.py`` wraps them); each compiles on its first call only.
-_KERNEL_TAGS = {KERNEL_CUBIC: "cubic", KERNEL_WENDLAND: "wendland"}
-_VISC_TAGS = {VISC_KELAGER: "kelager", VISC_ARTIFICIAL: "artificial", VISC_LAMINAR: "laminar"}
-for _kind, _kt in _KERNEL_TAGS.items():
-    for _visc, _vt in _VISC_TAGS.items():
+for _kt, _kind in KERNEL_NAMES.items():
+    for _vt, _visc in VISC_MODEL.items():
         (globals()[f"wcsph_forces_{_kt}_{_vt}"],
          globals()[f"wcsph_forces_half_{_kt}_{_vt}"]) = _force_passes(_kind, _visc)
+del _kt, _kind, _vt, _visc
+_KERNEL_TAGS = {kind: name for name, kind in KERNEL_NAMES.items()}
+_VISC_TAGS = {visc: name for name, visc in VISC_MODEL.items()}
 
 
 def force_pass(kind: int, visc: int, half: bool):
@@ -367,14 +376,6 @@ def force_pass(kind: int, visc: int, half: bool):
     name = "wcsph_forces_half" if half else "wcsph_forces"
     return globals()[f"{name}_{_KERNEL_TAGS.get(kind, 'cubic')}_{_VISC_TAGS[visc]}"]
 
-
-# SPLIT_ROWS: a half-list pass whose pair terms are costly (this force pass, DFSPH's first pass)
-# takes a row in two loops: the pair terms into i's sums and a row buffer, a loop without
-# stores to other particles that vectorises as a full-list pass does, then j's shares from the
-# buffer. Measured on the peer dam break's state at t = 0.35 s (125k particles, 2 threads, one
-# process): this pass 1.2x faster, DFSPH's first pass 1.2x; the passes that only gather a few
-# operands (summation density, DFSPH's apply and force passes) were 1.03-1.14x slower so, and
-# keep one loop.
 
 
 @njit(cache=True, fastmath=True, inline="always")
