@@ -70,9 +70,11 @@ def test_dfsph_warm_start_saves_density_iterations():
 
 def test_dfsph_accuracy_holds_at_its_recorded_figures():
     """A regression guard tighter than the issue's tolerances above: dfsph's hydrostatic bottom
-    pressure within 0.5% (measured 2026-12-17: 0.27-0.29%) and its dam-break front RMS at 12 mm
-    at most 0.047 (measured 0.0436). The tenth session's estimated first density stiffness
-    (README) passed the tolerances above at 1.24% and 0.0490, and at 0.57% and 0.0465 with the
-    last step's viscous acceleration; this test fails both."""
-    assert abs(hydrostatic("dfsph")["value"]) < 0.005
-    assert dam_break("dfsph")["value"] <= 0.047
+    pressure within 0.8% and its dam-break front RMS at 12 mm at most 0.046. Measured
+    2026-12-17: 0.27% with the Numba cache loaded and 0.63% compiled afresh (the machine code
+    differs, and so does the round-off the solve's tolerance leaves), and 0.0436 either way and
+    with 1 or 2 threads. The tenth session's estimated first density stiffness (README) passed
+    the tolerances above at 1.24% and 0.0490, and at 0.57% and 0.0465 with the last step's
+    viscous acceleration; this test fails both."""
+    assert abs(hydrostatic("dfsph")["value"]) < 0.008
+    assert dam_break("dfsph")["value"] <= 0.046
