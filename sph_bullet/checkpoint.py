@@ -6,8 +6,10 @@ step size, the Leapfrog's previous acceleration, the positions kept neighbour li
 built at (``fluid.neighbor_skin``: the resumed run rebuilds the same lists from them), the poses and velocities of kinematic colliders
 and dynamic bodies, the escape count, and the run's bookkeeping (next recording frame, density
 error sums). A run resumed from it reproduces the uninterrupted run bit for bit with the same
-thread count (``tests/test_checkpoint.py``); with dynamic bodies PyBullet's contact warm-start
-cache is not restored, so body contacts agree to solver tolerance only.
+thread count (``tests/test_checkpoint.py``) and the same Numba cache state: a kernel compiled
+in the process and the same kernel loaded from the cache differ in round-off (measured: the
+walls' lookup by 7e-16); with dynamic bodies PyBullet's contact warm-start cache is not
+restored, so body contacts agree to solver tolerance only.
 
 The scene file's content hash is stored; resuming with a different scene is a usage error.
 A file that is missing, truncated or not a checkpoint is a ``ConfigError`` naming it.
