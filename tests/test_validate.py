@@ -1,8 +1,13 @@
 """Validation cases (issue 5). Mass is exact; hydrostatic (small tank) and dam break are held
 to the issue's tolerances, the dam break in the slow suite (``pytest -m slow``)."""
+import functools
+
 import pytest
 
 from sph_bullet.validate import dam_break, hydrostatic, mass, read_csv
+
+# each preset's hydrostatic case run once (test_hydrostatic and the dfsph guard read it)
+_hydrostatic = functools.lru_cache(maxsize=None)(hydrostatic)
 
 
 @pytest.mark.parametrize("preset", ["seed", "wcsph", "dfsph"])
@@ -26,7 +31,7 @@ def test_reference_data_is_the_experiment():
     ("wcsph", 0.02, 0.01),
     ("dfsph", 0.02, 0.002)])
 def test_hydrostatic(preset, tol_p, tol_rho):
-    r = hydrostatic(preset)
+    r = _hydrostatic(preset)
     assert r["mean_density_error"] < tol_rho
     assert r["value"] < tol_p
 
@@ -76,5 +81,5 @@ def test_dfsph_accuracy_holds_at_its_recorded_figures():
     with 1 or 2 threads. The tenth session's estimated first density stiffness (README) passed
     the tolerances above at 1.24% and 0.0490, and at 0.57% and 0.0465 with the last step's
     viscous acceleration; this test fails both."""
-    assert abs(hydrostatic("dfsph")["value"]) < 0.008
+    assert _hydrostatic("dfsph")["value"] < 0.008  # (an absolute value)
     assert dam_break("dfsph")["value"] <= 0.046
