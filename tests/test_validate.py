@@ -1,5 +1,6 @@
 """Validation cases (issue 5). Mass is exact; hydrostatic (small tank) and dam break are held
-to the issue's tolerances, the dam break in the slow suite (``pytest -m slow``)."""
+to the issue's tolerances, the dam break in the slow suite (``pytest -m slow``); the regression
+guards at the end hold dfsph and wcsph at their measured figures, the 12 mm dam break included."""
 import functools
 
 import pytest
@@ -83,3 +84,12 @@ def test_dfsph_accuracy_holds_at_its_recorded_figures():
     viscous acceleration; this test fails both."""
     assert _hydrostatic("dfsph")["value"] < 0.008  # (an absolute value)
     assert dam_break("dfsph")["value"] <= 0.046
+
+
+def test_wcsph_accuracy_holds_at_its_recorded_figures():
+    """wcsph's regression guard, as dfsph's above: hydrostatic bottom pressure within 0.8% and
+    dam-break front RMS at 12 mm at most 0.050. Measured 2026-12-17 (eleventh session): 0.40%
+    compiled afresh on 2 threads, 0.53% from the cache on 1 (the solve's round-off, as dfsph's),
+    and 0.0475 either way (1,233 steps)."""
+    assert _hydrostatic("wcsph")["value"] < 0.008
+    assert dam_break("wcsph")["value"] <= 0.050
