@@ -7,8 +7,10 @@ import pytest
 
 from sph_bullet.validate import dam_break, hydrostatic, mass, read_csv
 
-# each preset's hydrostatic case run once (test_hydrostatic and the dfsph guard read it)
+# each preset's hydrostatic and 12 mm dam-break case run once per process (the tolerance tests
+# and the regression guards below read the same results; the results are not modified)
 _hydrostatic = functools.lru_cache(maxsize=None)(hydrostatic)
+_dam_break = functools.lru_cache(maxsize=None)(dam_break)
 
 
 @pytest.mark.parametrize("preset", ["seed", "wcsph", "dfsph"])
@@ -45,7 +47,7 @@ def test_dam_break_front(preset):
     edges, 0.16 and 0.21 before the walls' hydrostatic pressure and viscosity). Finer is not
     closer: 0.18-0.26 at 6-8 mm, the front runs ahead of the experiment's (free-slip floor, no
     gate; benchmarks/pareto.py)."""
-    r = dam_break(preset)
+    r = _dam_break(preset)
     assert r["value"] <= 0.2
 
 
@@ -74,22 +76,19 @@ def test_dfsph_warm_start_saves_density_iterations():
     assert its[True] < 0.8 * its[False], its
 
 
-def test_dfsph_accuracy_holds_at_its_recorded_figures():
-    """A regression guard tighter than the issue's tolerances above: dfsph's hydrostatic bottom
-    pressure within 0.8% and its dam-break front RMS at 12 mm at most 0.046. Measured
-    2026-12-17: 0.27% with the Numba cache loaded and 0.63% compiled afresh (the machine code
-    differs, and so does the round-off the solve's tolerance leaves), and 0.0436 either way and
-    with 1 or 2 threads. The tenth session's estimated first density stiffness (README) passed
-    the tolerances above at 1.24% and 0.0490, and at 0.57% and 0.0465 with the last step's
-    viscous acceleration; this test fails both."""
-    assert _hydrostatic("dfsph")["value"] < 0.008  # (an absolute value)
-    assert dam_break("dfsph")["value"] <= 0.046
-
-
-def test_wcsph_accuracy_holds_at_its_recorded_figures():
-    """wcsph's regression guard, as dfsph's above: hydrostatic bottom pressure within 0.8% and
-    dam-break front RMS at 12 mm at most 0.050. Measured 2026-12-17 (eleventh session): 0.40%
-    compiled afresh on 2 threads, 0.53% from the cache on 1 (the solve's round-off, as dfsph's),
-    and 0.0475 either way (1,233 steps)."""
-    assert _hydrostatic("wcsph")["value"] < 0.008
-    assert dam_break("wcsph")["value"] <= 0.050
+@pytest.mark.parametrize("preset,tol_p,tol_front", [
+    # measured 2026-12-17: 0.27% with the Numba cache loaded and 0.63% compiled afresh (the
+    # machine code differs, and so does the round-off the solve's tolerance leaves), 0.0436
+    # either way and with 1 or 2 threads. The tenth session's estimated first density
+    # stiffness (README) passed the tolerances above at 1.24% and 0.0490, and at 0.57% and
+    # 0.0465 with the last step's viscous acceleration; this guard fails both.
+    ("dfsph", 0.008, 0.046),
+    # measured 2026-12-17 (eleventh session): 0.40% compiled afresh on 2 threads, 0.53% from
+    # the cache on 1, 0.0475 either way (1,233 steps)
+    ("wcsph", 0.008, 0.050)])
+def test_accuracy_holds_at_its_recorded_figures(preset, tol_p, tol_front):
+    """A regression guard tighter than the issue's tolerances above: the preset's hydrostatic
+    bottom pressure error (an absolute value) under ``tol_p`` and its dam-break front RMS at
+    12 mm at most ``tol_front``."""
+    assert _hydrostatic(preset)["value"] < tol_p
+    assert _dam_break(preset)["value"] <= tol_front
