@@ -3,7 +3,7 @@ cube of water in a 4 x 1.5 x 3 m tank, spacing 0.02 m, 1 simulated second) per p
 
     python benchmarks/peer_dam_break.py [--presets dfsph,wcsph,seed] [--duration S]
                                         [--full-lists] [--skin S] [--set KEY=VALUE]
-                                        [--json]
+                                        [--no-host] [--json]
 
 Reports wall time per simulated second, steps, mean time step, microseconds per
 particle-step and the mean density error over the run (compression only, as SPlisHSPlasH
@@ -15,7 +15,10 @@ DFSPH's average step as 2e-3 s; SPlisHSPlasH 2.19.0 run here (``splishsplash_pee
 ``--set KEY=VALUE`` (repeatable) sets any other ``[fluid]`` key, e.g.
 ``--set min_density_iterations=1``.
 The compile is done beforehand on a short run and not counted. ``density_tolerance`` is the
-scene's (0.05 %) for dfsph; the other presets drop it.
+scene's (0.05 %) for dfsph; the other presets drop it. After the runs the machine is
+described and its two reference loops timed (``sph_bullet.host``; ``--json`` carries them as
+``host``; ``--no-host`` skips them): a time here holds on this machine only, and
+``peer_alternate.py`` runs this and SPlisHSPlasH in turn for a ratio that holds across them.
 """
 from __future__ import annotations
 
@@ -116,6 +119,8 @@ def main(argv=None):
                     help="fluid.neighbor_skin (kept neighbour lists; default: the scene's)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a [fluid] key of the scene, its value in TOML (repeatable)")
+    ap.add_argument("--no-host", action="store_true",
+                    help="skip the host's description and reference loops after the runs")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     fluid = fluid_sets(ap, a.set)
@@ -133,8 +138,13 @@ def main(argv=None):
               f"{r['mean_density_error']:.3%}"
               + (f", {r['speedup_vs_splishsplash']:.2f}x SPlisHSPlasH" if "speedup_vs_splishsplash" in r else ""),
               flush=True)
+    out = {"runs": rows}
+    if not a.no_host:
+        from sph_bullet.host import host_record, summary
+        out["host"] = host_record()
+        print(summary(out["host"]))
     if a.json:
-        print(json.dumps({"runs": rows}))
+        print(json.dumps(out))
 
 
 if __name__ == "__main__":

@@ -5,10 +5,14 @@
   medians of repeated runs with the first (compiling) step apart (``measure``); the lists
   rebuilt every step, and wcsph at 100k once more with its kept lists (``kept_lists``);
 - compile time in fresh processes, cold (empty Numba cache) and cached (``compile_times``);
-- scaling: time per step against particle count, the fitted exponent (``scaling``);
+- scaling: time per step against particle count, the fitted exponent, from the sizes timed
+  in turn over several rounds (``scaling_interleaved``) and from the throughput cases
+  (``scaling``);
 - collisions: a collider scene in cached and direct mode, the collision share of the step
   (``collisions``);
-- memory: peak resident bytes per particle, wcsph and dfsph (``memory_per_particle``).
+- memory: peak resident bytes per particle, wcsph and dfsph (``memory_per_particle``);
+- the host: the machine's CPU and two reference loops measured at the start (``host``: a
+  figure holds on one machine only, and the shared hosts change speed from day to day).
 
 Run time against error (the dam break) and the SPlisHSPlasH comparison take minutes:
 ``benchmarks/pareto.py`` and ``benchmarks/peer_dam_break.py``. ``--quick`` (10k and 40k
@@ -26,32 +30,44 @@ import time
 import numba
 import numpy as np
 
+from .host import host_record, summary
 from .params import FluidParams
 from .solver import FluidSolver
 from .state import FluidState, sample_block
 
 
+def falling_block(particles: int, preset: str, spacing: float = 0.02, skin=0.0, reorder=True,
+                  half=True) -> FluidSolver:
+    """The benchmarks' case: a cube of about ``particles`` (the nearest cube number) at rest,
+    falling freely (no walls), as a ``FluidSolver`` of ``preset`` (cfl 0.4 for dfsph, 0.2 for
+    the others); ``skin``: ``fluid.neighbor_skin`` (None: the preset's own)."""
+    side = round(particles ** (1 / 3))
+    ext = side * spacing
+    P = FluidParams.from_preset(preset, spacing=spacing, height=ext, dt=0.0,
+                                cfl=0.4 if preset == "dfsph" else 0.2,
+                                **({} if skin is None else {"neighbor_skin": skin}))
+    x = sample_block([0, 0, 0], [ext, ext, ext], spacing)
+    st = FluidState.from_positions(x, P.rest_density * spacing**3, P.rest_density)
+    f = FluidSolver(P, st)
+    f.reorder_particles = reorder
+    f.half_pairs = half
+    return f
+
+
 def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3,
             reorder=True, spacing=0.02, half=True, skin=0.0):
-    """Throughput of a block of ``particles`` falling freely; ``half``: half neighbour lists
-    where the solver has them (False: full lists, the baseline of ``benchmarks/core.py
-    --compare-lists``); ``skin``: ``fluid.neighbor_skin`` (kept lists; the block falls as one,
-    so they are kept over the whole run: the figure of calm water, not of a splash; None: the
-    preset's own). The throughput cases rebuild the lists every step (0)."""
+    """Throughput of a block of ``particles`` falling freely (``falling_block``); ``half``:
+    half neighbour lists where the solver has them (False: full lists, the baseline of
+    ``benchmarks/core.py --compare-lists``); ``skin``: ``fluid.neighbor_skin`` (kept lists;
+    the block falls as one, so they are kept over the whole run: the figure of calm water, not
+    of a splash; None: the preset's own). The throughput cases rebuild the lists every step
+    (0)."""
     old = numba.get_num_threads()
     if threads:
         numba.set_num_threads(threads)
     try:
-        side = round(particles ** (1 / 3))
-        ext = side * spacing
-        P = FluidParams.from_preset(preset, spacing=spacing, height=ext, dt=0.0,
-                                    cfl=0.4 if preset == "dfsph" else 0.2,
-                                    **({} if skin is None else {"neighbor_skin": skin}))
-        x = sample_block([0, 0, 0], [ext, ext, ext], spacing)
-        st = FluidState.from_positions(x, P.rest_density * spacing**3, P.rest_density)
-        f = FluidSolver(P, st)
-        f.reorder_particles = reorder
-        f.half_pairs = half
+        f = falling_block(particles, preset, spacing, skin, reorder, half)
+        P, st = f.params, f.state
         t0 = time.perf_counter()
         f.step(f.plan()[0])
         first = time.perf_counter() - t0
@@ -108,18 +124,67 @@ def compile_times(cold: bool = True) -> dict:
         return {"cold": _subprocess(_FIRST_STEPS, env), "cached": _subprocess(_FIRST_STEPS, env)}
 
 
+def fit_exponent(points) -> float | None:
+    """Least-squares ``k`` of ``t ~ N^k`` over ``(N, t)`` points (None under two)."""
+    if len(points) < 2:
+        return None
+    n, s = np.log([p[0] for p in points]), np.log([p[1] for p in points])
+    return float(np.polyfit(n, s, 1)[0])
+
+
 def scaling(cases: list[dict], preset: str = "wcsph") -> dict:
     """Least-squares exponent of time per step against particle count, ``t ~ N^k``, over the
-    throughput cases of one preset at the largest thread count."""
+    throughput cases of one preset at the largest thread count (measured one after another:
+    ``scaling_interleaved`` is the figure that a drifting machine leaves alone)."""
     t = max(c["threads"] for c in cases)
     pts = sorted((c["particles"], c["particles"] / c["particle_steps_per_s"]) for c in cases
                  if c["preset"] == preset and c["threads"] == t)
-    if len(pts) < 2:
-        return {"preset": preset, "threads": t, "exponent": None, "points": pts}
-    n, s = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
-    k = float(np.polyfit(n, s, 1)[0])
+    k = fit_exponent(pts)
     return {"preset": preset, "threads": t, "exponent": k,
-            "points": [{"particles": a, "s_per_step": b} for a, b in pts]}
+            "points": pts if k is None else [{"particles": a, "s_per_step": b} for a, b in pts]}
+
+
+def round_order(sizes: int, r: int) -> list[int]:
+    """The order in which round ``r`` times the ``sizes`` cases: rotated by one a round, so
+    that over ``sizes`` rounds each case comes first once and follows each other case alike."""
+    return [(r + i) % sizes for i in range(sizes)]
+
+
+def scaling_interleaved(preset: str, sizes, threads=None, rounds: int = 5) -> dict:
+    """The scaling exponent with the sizes measured in turn: one falling block per size
+    (``falling_block``, all held at once), then ``rounds`` rounds that each time a block of
+    steps (20, 10 from 1M particles) of every size (``round_order``); the time per step of a
+    size is the median of its rounds. Measured one size after another, a machine whose speed
+    drifts over the minutes of a bench bends the fit (2026-12-17: dfsph's exponent 1.115 from
+    cases that ran at a fast minute at 10k and a slow one at 1M, on a host whose dfsph
+    throughput at 97k moved 1.47-2.24 M particle-steps/s between processes); in rounds, every
+    size sees the same minutes."""
+    if rounds < 1:
+        raise ValueError("scaling_interleaved: rounds must be at least 1")
+    old = numba.get_num_threads()
+    if threads:
+        numba.set_num_threads(threads)
+    try:
+        blocks = []
+        for n in sizes:
+            f = falling_block(n, preset)
+            f.step(f.plan()[0])  # compiled (or loaded) and its buffers made, outside the clock
+            blocks.append(f)
+        per_step = [[] for _ in blocks]
+        for r in range(rounds):
+            for i in round_order(len(blocks), r):
+                f = blocks[i]
+                steps = 10 if f.state.n >= 1_000_000 else 20
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    f.step(f.plan()[0])
+                per_step[i].append((time.perf_counter() - t0) / steps)
+        pts = sorted((int(f.state.n), float(np.median(t))) for f, t in zip(blocks, per_step))
+        return {"preset": preset, "threads": numba.get_num_threads(), "rounds": rounds,
+                "exponent": fit_exponent(pts),
+                "points": [{"particles": a, "s_per_step": b} for a, b in pts]}
+    finally:
+        numba.set_num_threads(old)
 
 
 _MEMORY = """
@@ -187,6 +252,9 @@ SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))
 
 
 def run_bench(quick=False, echo=True):
+    machine = host_record(repeats=2 if quick else 3)
+    if echo:
+        print(summary(machine), flush=True)
     sizes = [10_000, 40_000] if quick else [10_000, 100_000, 1_000_000]
     threads = sorted({1, numba.config.NUMBA_NUM_THREADS})
     cases = []
@@ -220,12 +288,19 @@ def run_bench(quick=False, echo=True):
     if base:
         for c in cases:
             c["speed_vs_wcsph_1_thread"] = c["particle_steps_per_s"] / base["particle_steps_per_s"]
-    out = {"quick": quick, "cases": cases, "kept_lists": out_kept}
-    out["scaling"] = [scaling(cases, p) for p in ("seed", "wcsph", "dfsph")]
-    if echo:
-        for s in out["scaling"]:
+    out = {"quick": quick, "host": machine, "cases": cases, "kept_lists": out_kept}
+    # the exponent from sizes timed in turn (``scaling_interleaved``); the cases' own fit,
+    # measured one size after another, beside it
+    out["scaling"] = []
+    for p in ("seed", "wcsph", "dfsph"):
+        s = scaling_interleaved(p, sizes, threads[-1], rounds=3 if quick else 5)
+        s["exponent_sequential"] = scaling(cases, p)["exponent"]
+        out["scaling"].append(s)
+        if echo:
             print(f"scaling {s['preset']:<6} time per step ~ N^{s['exponent']:.3f} "
-                  f"({s['threads']} threads, N = {sizes[0]} .. {sizes[-1]})")
+                  f"({s['threads']} threads, N = {sizes[0]} .. {sizes[-1]}, {s['rounds']} "
+                  f"rounds of every size in turn; the cases above one after another: "
+                  f"N^{s['exponent_sequential']:.3f})", flush=True)
     out["compile"] = compile_times(cold=not quick)
     if echo:
         for k, v in out["compile"].items():

@@ -24,6 +24,30 @@ def test_scaling_recovers_the_exponent_of_a_power_law():
     assert s["threads"] == 2
     assert s["exponent"] == pytest.approx(1.3, abs=1e-9)
     assert bench.scaling(cases[:1])["exponent"] is None
+    assert bench.fit_exponent([(1e3, 2.0), (1e5, 2.0 * 100 ** 0.9)]) == pytest.approx(0.9)
+
+
+def test_rounds_rotate_so_each_size_leads_once():
+    orders = [bench.round_order(3, r) for r in range(3)]
+    assert orders == [[0, 1, 2], [1, 2, 0], [2, 0, 1]]
+    assert all(sorted(o) == [0, 1, 2] for o in orders)
+    assert bench.round_order(3, 4) == orders[1]
+
+
+def test_scaling_interleaved_times_every_size_in_each_round():
+    """Two small blocks in two rounds: a time per step for each size, in order of size, an
+    exponent fitted to them, Numba's threads as before; no rounds is an error."""
+    import numba
+    before = numba.get_num_threads()
+    s = bench.scaling_interleaved("wcsph", [1000, 3375], threads=1, rounds=2)
+    assert numba.get_num_threads() == before
+    assert s["threads"] == 1 and s["rounds"] == 2
+    assert [p["particles"] for p in s["points"]] == [1000, 3375]
+    assert all(p["s_per_step"] > 0 for p in s["points"])
+    assert s["exponent"] == pytest.approx(bench.fit_exponent(
+        [(p["particles"], p["s_per_step"]) for p in s["points"]]))
+    with pytest.raises(ValueError, match="at least 1"):
+        bench.scaling_interleaved("wcsph", [1000], rounds=0)
 
 
 def test_measure_counts_particles_pairs_and_phases():
@@ -71,16 +95,20 @@ def test_bench_with_a_skin_keeps_the_lists_and_compares_in_one_process():
 def test_peer_benchmark_sets_fluid_keys_and_refuses_unknown_ones(capsys):
     """``benchmarks/peer_dam_break.py --set KEY=VALUE`` (a coarse, short run): the key reaches
     the solver (one density iteration a step at the minimum 1, where the default makes 2);
-    an unknown key is a usage error naming it."""
+    an unknown key is a usage error naming it. The JSON carries the host record unless
+    ``--no-host``."""
     import json
     import sys
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
     import peer_dam_break
     args = ["--presets", "dfsph", "--duration", "0.02", "--spacing", "0.05", "--json"]
-    runs = {}
+    runs, hosts = {}, {}
     for least in (1, 2):
-        peer_dam_break.main(args + ["--set", f"min_density_iterations={least}"])
-        runs[least] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["runs"][0]
+        peer_dam_break.main(args + ["--set", f"min_density_iterations={least}"]
+                            + (["--no-host"] if least == 2 else []))
+        out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        runs[least], hosts[least] = out["runs"][0], out.get("host")
+    assert hosts[2] is None and hosts[1]["reference"]["1"]["triad_gb_s"] > 0
     assert runs[1]["fluid_overrides"] == {"min_density_iterations": 1}
     assert 1.0 <= runs[1]["density_iterations_per_step"] < runs[2]["density_iterations_per_step"]
     with pytest.raises(SystemExit) as e:
@@ -141,7 +169,8 @@ def test_bench_quick_cli_prints_every_section_as_json(capsys):
     from sph_bullet.cli import main
     assert main(["bench", "--quick", "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert {"cases", "scaling", "compile", "collisions", "memory"} <= set(out)
+    assert {"host", "cases", "scaling", "compile", "collisions", "memory"} <= set(out)
+    assert out["host"]["cpu"] and set(out["host"]["reference"]) >= {"1"}
     assert {(c["preset"], c["threads"]) for c in out["cases"]} >= {("seed", 1), ("wcsph", 1),
                                                                    ("dfsph", 1)}
     assert all(c["particle_steps_per_s"] > 0 and c["pairs_per_particle"] > 10
@@ -150,7 +179,8 @@ def test_bench_quick_cli_prints_every_section_as_json(capsys):
     assert kept["preset"] == "wcsph" and kept["neighbor_skin"] == 0.1
     assert 0.0 < kept["builds_per_step"] < 0.5 and kept["speed_vs_rebuilt"] > 0
     assert [s["preset"] for s in out["scaling"]] == ["seed", "wcsph", "dfsph"]
-    assert all(s["exponent"] is not None for s in out["scaling"])
+    assert all(s["exponent"] is not None and s["exponent_sequential"] is not None
+               and s["rounds"] == 3 for s in out["scaling"])
     assert {r["scene"] for r in out["collisions"]} == {"pool", "obstacles"}
     assert [m["preset"] for m in out["memory_presets"]] == ["dfsph"]
     assert 100 < out["memory"]["bytes_per_particle"] < 1024
