@@ -154,11 +154,11 @@ def scaling_interleaved(preset: str, sizes, threads=None, rounds: int = 5) -> di
     """The scaling exponent with the sizes measured in turn: one falling block per size
     (``falling_block``, all held at once), then ``rounds`` rounds that each time a block of
     steps (20, 10 from 1M particles) of every size (``round_order``); the time per step of a
-    size is the median of its rounds. Measured one size after another, a machine whose speed
-    drifts over the minutes of a bench bends the fit (2026-12-17: dfsph's exponent 1.115 from
-    cases that ran at a fast minute at 10k and a slow one at 1M, on a host whose dfsph
-    throughput at 97k moved 1.47-2.24 M particle-steps/s between processes); in rounds, every
-    size sees the same minutes."""
+    size (``s_per_step``) is the median of its rounds' (``rounds_s``). Measured one size after
+    another, a machine whose speed drifts over the minutes of a bench bends the fit
+    (2026-12-17: dfsph's exponent 1.115 from cases that ran at a fast minute at 10k and a slow
+    one at 1M, on a host whose dfsph throughput at 97k moved 1.47-2.24 M particle-steps/s
+    between processes); in rounds, every size sees the same minutes."""
     if rounds < 1:
         raise ValueError("scaling_interleaved: rounds must be at least 1")
     old = numba.get_num_threads()
@@ -179,10 +179,10 @@ def scaling_interleaved(preset: str, sizes, threads=None, rounds: int = 5) -> di
                 for _ in range(steps):
                     f.step(f.plan()[0])
                 per_step[i].append((time.perf_counter() - t0) / steps)
-        pts = sorted((int(f.state.n), float(np.median(t))) for f, t in zip(blocks, per_step))
+        rows = sorted((int(f.state.n), float(np.median(t)), t) for f, t in zip(blocks, per_step))
         return {"preset": preset, "threads": numba.get_num_threads(), "rounds": rounds,
-                "exponent": fit_exponent(pts),
-                "points": [{"particles": a, "s_per_step": b} for a, b in pts]}
+                "exponent": fit_exponent([r[:2] for r in rows]),
+                "points": [{"particles": a, "s_per_step": b, "rounds_s": t} for a, b, t in rows]}
     finally:
         numba.set_num_threads(old)
 

@@ -43,7 +43,9 @@ def test_scaling_interleaved_times_every_size_in_each_round():
     assert numba.get_num_threads() == before
     assert s["threads"] == 1 and s["rounds"] == 2
     assert [p["particles"] for p in s["points"]] == [1000, 3375]
-    assert all(p["s_per_step"] > 0 for p in s["points"])
+    for p in s["points"]:  # one time per round, the median of them the size's figure
+        assert len(p["rounds_s"]) == 2 and all(t > 0 for t in p["rounds_s"])
+        assert p["s_per_step"] == pytest.approx(float(np.median(p["rounds_s"])))
     assert s["exponent"] == pytest.approx(bench.fit_exponent(
         [(p["particles"], p["s_per_step"]) for p in s["points"]]))
     with pytest.raises(ValueError, match="at least 1"):
