@@ -25,7 +25,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -34,22 +33,10 @@ sys.path.insert(0, ROOT)
 
 from peer_dam_break import PEER  # noqa: E402
 
+from sph_bullet.bench import last_json  # noqa: E402  (a run's last line of JSON)
+
 TARGET_S = 40.0  # issue 6: the peer dam break with dfsph, wall s per simulated s
 TARGET_RATIO = PEER["dfsph"] / TARGET_S  # against SPlisHSPlasH's 156 s: 3.9
-
-
-def last_json(cmd: list[str]) -> dict:
-    """Run ``cmd`` and read the JSON object its last line of output prints; a failed run or
-    one without it raises ``RuntimeError`` naming the command and the end of its output."""
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    lines = p.stdout.strip().splitlines()
-    if p.returncode != 0 or not lines:
-        tail = (p.stderr or p.stdout).strip().splitlines()[-3:]
-        raise RuntimeError(f"{' '.join(cmd)} failed (exit {p.returncode}): {' | '.join(tail)}")
-    try:
-        return json.loads(lines[-1])
-    except json.JSONDecodeError:
-        raise RuntimeError(f"{' '.join(cmd)}: its last line is not JSON: {lines[-1][:80]!r}")
 
 
 def ours_cmd(duration: float, sets: list[str]) -> list[str]:
@@ -86,13 +73,13 @@ def alternate(rounds: int, run_ours, run_theirs, echo=print) -> dict:
     each = [runs[k]["wall_per_sim_second"] * 2
             / (runs[k - 1]["wall_per_sim_second"] + runs[k + 1]["wall_per_sim_second"])
             for k in range(1, len(runs), 2)]
-    ratio = statistics.median(theirs) / statistics.median(ours)
-    return {"runs": runs, "ours_median": statistics.median(ours),
-            "theirs_median": statistics.median(theirs), "speedup": ratio,
-            "speedup_range": [min(each), max(each)], "target_ratio": TARGET_RATIO,
-            "meets_target": ratio >= TARGET_RATIO,
+    ours_med, theirs_med = statistics.median(ours), statistics.median(theirs)
+    ratio = theirs_med / ours_med
+    return {"runs": runs, "ours_median": ours_med, "theirs_median": theirs_med,
+            "speedup": ratio, "speedup_range": [min(each), max(each)],
+            "target_ratio": TARGET_RATIO, "meets_target": ratio >= TARGET_RATIO,
             # what the 40 s target means on this machine today: theirs over 3.9
-            "target_here_s": statistics.median(theirs) / TARGET_RATIO}
+            "target_here_s": theirs_med / TARGET_RATIO}
 
 
 def main(argv=None):

@@ -94,11 +94,24 @@ def measure(particles=100_000, preset="wcsph", threads=None, steps=20, repeats=3
         numba.set_num_threads(old)
 
 
+def last_json(cmd: list[str], env: dict | None = None) -> dict:
+    """Run ``cmd`` (with ``env`` added to the environment) and read the JSON object its last
+    line of output prints; a failed run or one without it raises ``RuntimeError`` naming the
+    command and the end of its output."""
+    p = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, **(env or {})))
+    lines = p.stdout.strip().splitlines()
+    if p.returncode != 0 or not lines:
+        tail = (p.stderr or p.stdout).strip().splitlines()[-3:]
+        raise RuntimeError(f"{' '.join(cmd)} failed (exit {p.returncode}): {' | '.join(tail)}")
+    try:
+        return json.loads(lines[-1])
+    except json.JSONDecodeError:
+        raise RuntimeError(f"{' '.join(cmd)}: its last line is not JSON: {lines[-1][:80]!r}")
+
+
 def _subprocess(code: str, env: dict | None = None) -> dict:
-    """Run ``code`` in a fresh interpreter; its last stdout line is JSON."""
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=dict(os.environ, **(env or {})), check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    """Run ``code`` in a fresh interpreter; its last stdout line is JSON (``last_json``)."""
+    return last_json([sys.executable, "-c", code], env)
 
 
 _FIRST_STEPS = """

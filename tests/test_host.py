@@ -89,12 +89,15 @@ def test_alternate_reports_a_failed_run_and_refuses_bad_arguments(capsys, tmp_pa
     """A run that fails (or prints no JSON) is an error naming its command; a missing peer
     interpreter or a round count under 1 is a usage error (exit 2) naming the option."""
     import peer_alternate
+    from sph_bullet.bench import last_json
+    assert peer_alternate.last_json is last_json  # the bench's, which its subprocesses use
     with pytest.raises(RuntimeError, match="exit 3"):
-        peer_alternate.last_json([sys.executable, "-c", "import sys; sys.exit(3)"])
+        last_json([sys.executable, "-c", "import sys; sys.exit(3)"])
     with pytest.raises(RuntimeError, match="not JSON"):
-        peer_alternate.last_json([sys.executable, "-c", "print('done')"])
-    assert peer_alternate.last_json([sys.executable, "-c", "print('x'); print('{\"a\": 1}')"]) \
-        == {"a": 1}
+        last_json([sys.executable, "-c", "print('done')"])
+    assert last_json([sys.executable, "-c", "print('x'); print('{\"a\": 1}')"]) == {"a": 1}
+    env_cmd = "import json, os; print(json.dumps({'q': os.environ['Q']}))"
+    assert last_json([sys.executable, "-c", env_cmd], {"Q": "q"}) == {"q": "q"}
     missing = str(tmp_path / "no-python")
     for args, name in ((["--peer-python", missing], "--peer-python"),
                        (["--peer-python", sys.executable, "--rounds", "0"], "--rounds")):
