@@ -182,7 +182,8 @@ def row3(af, i):
 #   against a wall is at rest density instead of 4% compressed (a 12 kPa kick at 0.15 m depth).
 # Tabulated once per kernel on WALL_TABLE_N points of d in [0, h]; the table functions are
 # memoised (their arrays are shared between solvers and only ever read), so rebuilding a solver
-# (``Simulation.remove_fluid_inside``, a sweep's cases) does not rebuild them (0.6 s each time).
+# (``Simulation.remove_fluid_inside``, a sweep's cases) does not rebuild them. The quadratures
+# evaluate the kernels on arrays of points (``kernel_function``, compiled), 0.04-0.2 s a table.
 
 WALL_TABLE_N = 513
 
@@ -194,8 +195,7 @@ def _plane_integral(w_of_r, h: float, z: np.ndarray) -> np.ndarray:
         if zk >= h:
             continue
         r = np.linspace(max(zk, 0.0), h, 2001)
-        w = np.array([w_of_r(ri) for ri in r])
-        out[k] = 2.0 * PI * np.trapezoid(w * r, r)
+        out[k] = 2.0 * PI * np.trapezoid(w_of_r(r) * r, r)
     return out
 
 
@@ -211,8 +211,13 @@ def _radial_table(w_of_r, h: float, spacing: float | None):
     dphi = np.zeros_like(d)
     for k in range(int(math.ceil(h / spacing)) + 1):
         z = d + spacing * (0.5 + k)
-        dphi -= spacing * 2.0 * PI * np.array([w_of_r(zi) if zi < h else 0.0 for zi in z]) * z
+        dphi -= spacing * 2.0 * PI * _inside(w_of_r, z, h) * z
     return _layer_sum(w_of_r, h, spacing, d), dphi
+
+
+def _inside(w_of_r, z: np.ndarray, h: float) -> np.ndarray:
+    """W(z) where z < h, 0 beyond."""
+    return np.where(z < h, w_of_r(z), 0.0)
 
 
 def _layer_sum(w_of_r, h: float, spacing: float, d: np.ndarray) -> np.ndarray:
@@ -224,16 +229,46 @@ def _layer_sum(w_of_r, h: float, spacing: float, d: np.ndarray) -> np.ndarray:
     return phi
 
 
+# The kernels the tables integrate, by name; ``kernel_values`` takes the index.
+TABLE_KERNELS = ("poly6", "cubic", "wendland", "spiky")
+
+
+@njit(cache=True)
+def kernel_values(kind, r, h, out):
+    """W(r) of kernel ``TABLE_KERNELS[kind]`` for every r of a 1-D array, into ``out``.
+
+    The wall tables' quadratures evaluate the kernels on about 10^6 points a table set. One
+    call from Python per point made them the slowest part of building a solver, paid once per
+    process and (h, kernel, spacing): ``Simulation.from_scene`` took 2.42 -> 0.54 s for the box
+    scene, 2.23 -> 0.72 s for the pool, 1.78 -> 0.83 s for the dam break and 5.08 -> 3.82 s for
+    the peer dam break (2026-12-17, kernels from Numba's cache; the tables equal to 1.3e-15
+    relative)."""
+    for k in range(r.shape[0]):
+        if kind == 0:
+            out[k] = poly6(r[k] * r[k], h)
+        elif kind == 1:
+            out[k] = cubic(r[k], h)
+        elif kind == 2:
+            out[k] = wendland(r[k], h)
+        else:
+            out[k] = spiky(r[k], h)
+
+
 def kernel_function(name: str, h: float):
-    """``W(r)`` of the density kernel ``name`` ("poly6", "cubic", "wendland") as a Python
-    function of r (for tables and quadratures built once, not the hot path)."""
-    if name == "poly6":
-        return lambda r: poly6(r * r, h)
-    if name == "cubic":
-        return lambda r: cubic(r, h)
-    if name == "wendland":
-        return lambda r: wendland(r, h)
-    raise ValueError(f"unknown kernel {name!r}")
+    """``W(r)`` of the kernel ``name`` ("poly6", "cubic", "wendland" or "spiky") as a function
+    of r, a float or an array of any shape (for tables and quadratures built once, not the
+    hot path)."""
+    if name not in TABLE_KERNELS:
+        raise ValueError(f"unknown kernel {name!r}")
+    kind = TABLE_KERNELS.index(name)
+
+    def w(r):
+        a = np.asarray(r, dtype=np.float64)
+        flat = np.ascontiguousarray(a.reshape(-1))
+        out = np.empty_like(flat)
+        kernel_values(kind, flat, float(h), out)
+        return out.reshape(a.shape) if a.ndim else float(out[0])
+    return w
 
 
 @functools.lru_cache(maxsize=32)
@@ -243,7 +278,7 @@ def wall_tables(h: float, density_kernel: str, spacing: float | None = None):
     ``spacing``: the ghost-lattice form for that particle spacing; None: the continuum form."""
     phi, dphi = _radial_table(kernel_function(density_kernel, h), h, spacing)
     if density_kernel == "poly6":
-        _, dphi = _radial_table(lambda r: spiky(r, h), h, spacing)
+        _, dphi = _radial_table(kernel_function("spiky", h), h, spacing)
     return np.ascontiguousarray(phi), np.ascontiguousarray(dphi)
 
 
@@ -270,7 +305,7 @@ def wall_moment_table(h: float, density_kernel: str, spacing: float) -> np.ndarr
     out = np.zeros_like(d)
     for k in range(int(math.ceil(h / spacing)) + 1):
         z = d + spacing * (0.5 + k)
-        out -= spacing * 2.0 * PI * np.array([w(zi) if zi < h else 0.0 for zi in z]) * z * z
+        out -= spacing * 2.0 * PI * _inside(w, z, h) * z * z
     return np.ascontiguousarray(out)
 
 
@@ -290,7 +325,7 @@ def wall_viscosity_table(h: float, density_kernel: str, spacing: float) -> np.nd
             if z >= h:
                 continue
             r = np.linspace(z, h, 801)
-            dw = np.gradient(np.array([w(ri) for ri in r]), r)
+            dw = np.gradient(w(r), r)
             out[m] += 2.0 * PI * spacing * z * z * np.trapezoid(dw / (r * r + eta2), r)
     return np.ascontiguousarray(out)
 

@@ -118,3 +118,22 @@ def test_wall_table_is_half_the_kernel_at_the_wall(kernel):
         d = np.linspace(0, H, phi.size)
         fd = np.gradient(phi, d)
         assert np.max(np.abs(fd[5:-5] - dphi[5:-5])) < 0.02 * np.abs(dphi).max()
+
+
+@pytest.mark.parametrize("name", ["poly6", "cubic", "wendland", "spiky"])
+def test_kernel_function_on_arrays_equals_the_scalar_kernels(name):
+    # the wall tables' quadratures evaluate the kernels on arrays (compiled, not a Python
+    # call per point); the values are the scalar kernels' within round-off, in any shape
+    r = np.linspace(0.0, 1.2 * H, 24).reshape(2, 3, 4)
+    w = K.kernel_function(name, H)(r)
+    assert w.shape == r.shape
+    ref = np.array([VALUE[name](ri) for ri in r.ravel()]).reshape(r.shape)
+    np.testing.assert_allclose(w, ref, rtol=1e-13, atol=1e-12 * ref.max())
+    assert np.all(w[r >= H] == 0.0)
+    one = K.kernel_function(name, H)(0.3 * H)
+    assert isinstance(one, float) and one == pytest.approx(VALUE[name](0.3 * H), rel=1e-13)
+
+
+def test_kernel_function_rejects_an_unknown_name():
+    with pytest.raises(ValueError, match="unknown kernel 'gauss'"):
+        K.kernel_function("gauss", H)
