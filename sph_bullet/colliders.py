@@ -32,6 +32,7 @@ import hashlib
 import math
 import os
 import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass, field
 
 import numba
@@ -43,7 +44,10 @@ from .neighbors import particle_bounds
 from .walls import (FAR, WallData, _trilinear_grid, broad_phase, cell_flags, lookup_grid,
                     mesh_sides, sph_distance)
 
-GRID_VERSION = 8  # bump when the cached grid contents change (8: meshes signed by pseudo-normal)
+# bump when the cached grid contents change (8: meshes signed by pseudo-normal; 9: the grid as
+# the lookup reads it, float32 x fastest with its cell flags)
+GRID_VERSION = 9
+GRID_FIELDS = ("dist", "sdist", "normal", "flags")  # a cache entry: ``_save_grid``
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
 
@@ -82,8 +86,13 @@ def x_fastest(a: np.ndarray, dtype=None) -> np.ndarray:
     one after the other. With z fastest, the lookup of the peer dam break's tank (125k
     particles, 8M nodes) took 2.75 against 2.27 ms alone, with the same answers. ``dtype``
     converts in the same copy."""
-    axes = (2, 1, 0) if a.ndim == 3 else (2, 1, 0, 3)
+    axes = _x_axes(a)
     return np.ascontiguousarray(a.transpose(axes), dtype=dtype).transpose(axes)
+
+
+def _x_axes(a: np.ndarray) -> tuple:
+    """The axes that turn an x-fastest grid into its C-contiguous storage and back."""
+    return (2, 1, 0) if a.ndim == 3 else (2, 1, 0, 3)
 
 
 @dataclass
@@ -316,28 +325,47 @@ class ColliderSet:
         c.aabb_local = (llo, lhi)
         key = self._cache_key(c)
         path = os.path.join(CACHE_DIR, f"{key}.npz")
-        if os.path.isfile(path):
-            try:
-                z = np.load(path)
-                if tuple(z["dist"].shape) == tuple(dims):
-                    c.dist = np.ascontiguousarray(z["dist"])
-                    c.sdist = np.ascontiguousarray(z["sdist"])
-                    c.normal = np.ascontiguousarray(z["normal"])
-                    self._ready(c)
-                    return
-            except (OSError, ValueError, KeyError):
-                pass  # corrupt cache entry: rebuild it
+        if os.path.isfile(path) and self._load_grid(c, path, dims):
+            return
         dist, normal = self._sample_grid(c, llo, cell, dims, band)
         c.dist, c.normal = dist, normal
         c.sdist = self._sph_distance(c, dist, normal)
-        try:  # the float64 grid: the cell flags compare sdist with dist exactly
+        self._ready(c)
+        self._save_grid(c, path)
+
+    @staticmethod
+    def _save_grid(c: Collider, path: str):
+        """Cache the grid as the lookup reads it (``_ready``'s float32 nodes, x fastest, and
+        the cell flags, computed from the float64 grid), so that a later run loads it without
+        converting: ``Simulation.from_scene`` of the peer dam break (its tank's grid holds 8M
+        nodes) took 3.8 -> 1.3 s (2026-12-17), the float64 grid's decompression, cell flags and
+        conversions gone. The answers are the same bits (tested)."""
+        try:
             os.makedirs(CACHE_DIR, exist_ok=True)
             tmp = path + f".{os.getpid()}.tmp.npz"
-            np.savez_compressed(tmp, dist=dist, sdist=c.sdist, normal=normal)
+            np.savez_compressed(tmp, **{k: getattr(c, k).transpose(_x_axes(getattr(c, k)))
+                                        for k in GRID_FIELDS})
             os.replace(tmp, path)
         except OSError:
             pass  # a read-only cache only costs the rebuild next time
-        self._ready(c)
+
+    @staticmethod
+    def _load_grid(c: Collider, path: str, dims) -> bool:
+        """A cached grid of these dimensions into ``c`` (x fastest, views of the file's
+        C-ordered arrays); False for an entry that does not fit or cannot be read."""
+        try:
+            with np.load(path) as z:
+                grid = {k: z[k] for k in GRID_FIELDS}
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return False  # a corrupt entry: rebuilt and written again
+        grid = {k: a.transpose(_x_axes(a)) for k, a in grid.items()}
+        shape = tuple(int(d) for d in dims)
+        if (any(a.shape[:3] != shape or a.dtype != (np.uint8 if k == "flags" else np.float32)
+                for k, a in grid.items()) or grid["normal"].shape[3:] != (3,)):
+            return False
+        for k, a in grid.items():
+            setattr(c, k, a)
+        return True
 
     def _ready(self, c: Collider):
         """The grid as the lookup reads it: float32 node arrays (half the memory traffic of a

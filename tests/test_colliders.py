@@ -281,3 +281,41 @@ def test_colliders_away_from_the_water_get_no_row_and_change_nothing(mode):
         sim.close()
     for a, b in zip(runs[0], runs[1]):
         assert np.array_equal(a, b)
+
+
+def test_grid_cache_gives_the_built_grid_and_rebuilds_a_corrupt_entry(client, tmp_path,
+                                                                      monkeypatch):
+    # a cache entry holds the grid as the lookup reads it (float32 nodes x fastest, the cell
+    # flags); loading it must give the arrays the build gave, in the same memory order, and
+    # answer queries alike; an unreadable entry is rebuilt, never an error
+    import sph_bullet.colliders as C
+    monkeypatch.setattr(C, "CACHE_DIR", str(tmp_path))
+    built = ColliderSet(client, 0.01, 0.04).load(f"{URDF}/sphere.urdf", position=(0, 0, 0))
+    (entry,) = tmp_path.glob("*.npz")
+    sampled = []
+    real = ColliderSet._sample_grid
+
+    def counting(self, *a):
+        sampled.append(1)
+        return real(self, *a)
+    monkeypatch.setattr(ColliderSet, "_sample_grid", counting)
+    cached_set = ColliderSet(client, 0.01, 0.04)
+    cached = cached_set.load(f"{URDF}/sphere.urdf", position=(0, 0, 0))
+    assert not sampled
+    for k in C.GRID_FIELDS:
+        a, b = getattr(built, k), getattr(cached, k)
+        assert a.dtype == b.dtype and a.shape == b.shape and a.strides == b.strides, k
+        np.testing.assert_array_equal(a, b)
+    assert built.flags.dtype == np.uint8 and built.dist.dtype == np.float32
+    x = np.random.default_rng(1).uniform(-0.2, 0.2, size=(500, 3))
+    w1, w2 = WallData(1, len(x)), WallData(1, len(x))
+    built_set = ColliderSet(client, 0.01, 0.04)
+    built_set.colliders.append(built)
+    cached_set.query(x, w1)
+    built_set.query(x, w2)
+    np.testing.assert_array_equal(w1.d, w2.d)
+    entry.write_bytes(b"not a zip file")
+    again = ColliderSet(client, 0.01, 0.04).load(f"{URDF}/sphere.urdf", position=(0, 0, 0))
+    assert sampled == [1]
+    np.testing.assert_array_equal(again.dist, built.dist)
+    assert C.ColliderSet._load_grid(again, str(entry), built.dist.shape)  # written again
