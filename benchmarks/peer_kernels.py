@@ -9,10 +9,10 @@ and every Numba kernel the step calls on its own: each dispatcher of the package
 wrapped for the run (and put back after), once a first step has compiled (or loaded) them all. Prints, per repeat, the step's wall time and each
 kernel's, in ms a step, with its calls a step; ``--json`` prints them as the last line.
 
-This is how the README's per-kernel figures of the peer's step were measured (t = 0.35 s: the
-column has collapsed and the front runs along the floor). To compare two variants of a kernel,
-time them alternating in one process on such a state: on a shared machine the speed drifts
-between processes by more than most changes (README, "Performance").
+This is how the per-kernel figures of the peer's step in ``docs/performance.md`` were measured
+(t = 0.35 s: the column has collapsed and the front runs along the floor). To compare two
+variants of a kernel, time them alternating in one process on such a state: on a shared machine
+the speed drifts between processes by more than most changes.
 """
 from __future__ import annotations
 

@@ -8,8 +8,8 @@ and dynamic bodies, the escape count, and the run's bookkeeping (next recording 
 error sums). A run resumed from it reproduces the uninterrupted run bit for bit with the same
 thread count (``tests/test_checkpoint.py``) and the same Numba cache state: a kernel compiled
 in the process and the same kernel loaded from the cache differ in round-off (measured: the
-walls' lookup by 7e-16; they are different machine code, README "Numba's cache follows the
-sources"); with dynamic bodies PyBullet's contact warm-start cache is not
+walls' lookup by 7e-16; they are different machine code, docs/performance.md, "Numba's
+cache follows the sources"); with dynamic bodies PyBullet's contact warm-start cache is not
 restored, so body contacts agree to solver tolerance only.
 
 The scene file's content hash is stored; resuming with a different scene is a usage error.

@@ -36,13 +36,14 @@ check after its first iteration costs no pass of its own; and the density solve'
 second iteration needs no check after it when the one before met the tolerance. A step that
 converges at the minimum iterations makes 7 pair passes instead of 12 (the first pass, one
 divergence apply, the force pass, two density stiffness passes and two applies; peer dam break,
-125k particles: see the README).
+125k particles: see docs/performance.md).
 
 Half lists (``neighbors.build_half_list_dense``, the default without surface tension): every
-pass above has a ``_half`` form that evaluates a pair once and adds j's share to j (README,
-"Half neighbour lists": the peer dam break 1.24-1.44x against full lists; the first pass alone
-0.8x in one loop, since its stores to j kept the row from vectorising; in two loops, the pair
-terms into a row buffer and then j's shares, 1.2x faster: ``forces`` SPLIT_ROWS).
+pass above has a ``_half`` form that evaluates a pair once and adds j's share to j
+(docs/performance.md, "Half neighbour lists": the peer dam break 1.24-1.44x against full
+lists; the first pass alone 0.8x in one loop, since its stores to j kept the row from
+vectorising; in two loops, the pair terms into a row buffer and then j's shares, 1.2x faster:
+``forces`` SPLIT_ROWS).
 
 Pair cache: the first pass also stores each pair's ``V W'(r)/r`` (float32, ``PAIR_CACHE``), and
 the later passes of the step (the force pass ``dfsph_forces``, every stiffness and apply pass)
@@ -80,9 +81,9 @@ MIN_DIVERGENCE_ITERATIONS = 1
 # solves' stiffness and apply passes (positions are fixed until the drift, so it holds for the
 # whole step). Reading it instead of evaluating the kernel saves each pass its square root,
 # division and kernel branch (peer dam break, 125k particles, 2 threads: a stiffness pass
-# 13.5 -> 10.0 ms; README). float32 moves the stiffness by under 1e-5 relative (tested), far
-# under the density tolerance, and its precision is relative: it does not depend on where in
-# the domain the pair is, as float32 positions would.
+# 13.5 -> 10.0 ms; docs/performance.md). float32 moves the stiffness by under 1e-5 relative
+# (tested), far under the density tolerance, and its precision is relative: it does not depend
+# on where in the domain the pair is, as float32 positions would.
 PAIR_CACHE = np.float32
 
 # LOOP_SPLIT: the stiffness pass takes a row's scattered pairs and its one-sided entries in two

@@ -4,7 +4,7 @@ loops in the same minutes.
 A speed figure holds on one machine only. The shared hosts these benchmarks run on change from
 day to day and within an hour: the same code's peer dam break took 41.4-46.8 s per simulated
 second on one day and 67.6-82.5 s on another, with SPlisHSPlasH, run alternately on the same
-cores, slowing alike (147-171 s against 249-256 s; README, "Performance"). So
+cores, slowing alike (147-171 s against 249-256 s; docs/performance.md). So
 ``sph-bullet bench --json`` and ``benchmarks/peer_dam_break.py --json`` carry a ``host``
 record beside their figures:
 
@@ -17,10 +17,11 @@ record beside their figures:
   - ``triad_gb_s``: the STREAM triad ``a = b + s c`` over 8M float64 (24 bytes an element
     counted, 192 MB a run): the median and the best of ``5 * repeats`` runs, GB/s.
 
-  These are the probes the README's session notes quote (the compute loop 640 ms on one
-  thread on a good day, 700-754 on a slow one; the triad 45 against 17-25 GB/s): a figure
-  measured where they read slow is slow for the machine, not for the code. The DFSPH step
-  is memory-bound on a loaded host, so the triad tracks it more closely than the compute loop.
+  These are the probes the session notes of docs/performance.md quote (the compute loop 640
+  ms on one thread on a good day, 700-754 on a slow one; the triad 45 against 17-25 GB/s): a
+  figure measured where they read slow is slow for the machine, not for the code. The DFSPH
+  step is memory-bound on a loaded host, so the triad tracks it more closely than the compute
+  loop.
 """
 from __future__ import annotations
 

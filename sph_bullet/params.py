@@ -124,9 +124,10 @@ class FluidParams:
                        built (then no pair within h can be missing), instead of being rebuilt every
                        step; each step a pass over them keeps the pairs within h for the pair
                        passes. 0: rebuilt every step (dfsph, seed); wcsph 0.1, whose acoustic step
-                       moves the water little (README, "Kept neighbour lists": the peer dam break
-                       1.14x, a calm tank 1.5-1.6x; dfsph's CFL step moves the fastest particle
-                       0.2 h, so its lists would be rebuilt every step anyway)
+                       moves the water little (docs/performance.md, "Kept neighbour lists":
+                       the peer dam break 1.14x, a calm tank 1.5-1.6x; dfsph's CFL step moves
+                       the fastest particle 0.2 h, so its lists would be rebuilt every step
+                       anyway)
     max_neighbors      neighbour-list capacity per particle (0: twice the rest count within the
                        lists' reach (1 + neighbor_skin) h, plus 8);
                        overflow is an error that says so, never silent. It counts neighbours

@@ -163,7 +163,8 @@ class FluidSolver:
         self.substep_warned = False
         self.reorder_particles = True  # cell order every step (measured in benchmarks/core.py)
         # half lists (each pair once, scattered to j) where every pair pass of the solver
-        # has a half-list form: wcsph and dfsph without surface tension (measured: README)
+        # has a half-list form: wcsph and dfsph without surface tension (measured in
+        # docs/performance.md)
         self.half_supported = params.preset != "seed" and params.surface_tension == 0.0
         self.half_pairs = self.half_supported  # off: full lists (the reference; tests)
         self.search = params.neighbor_search

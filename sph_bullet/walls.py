@@ -66,8 +66,9 @@ class WallData:
 
     A collider away from the water costs the fluid's passes, the reorder and the contacts
     nothing: they loop over the M rows only (measured, 66,816 particles in a tank and 30 small
-    cubes beside it: see the README, "Colliders away from the water"). ``WallData(C, N)`` gives
-    every collider its row (``row[ci] = ci``); ``resize`` gives none, until the next query.
+    cubes beside it: docs/performance.md, "Colliders away from the water"). ``WallData(C,
+    N)`` gives every collider its row (``row[ci] = ci``); ``resize`` gives none, until the
+    next query.
     """
 
     def __init__(self, n_colliders: int, n_particles: int):
@@ -118,7 +119,8 @@ class WallData:
         gathers the rows in use into a spare storage of the same shape, which then takes the
         storage's place (no copy back; the spare holds 88 more bytes a particle per near
         collider). With ``a_prev`` left alone for DFSPH, the peer dam break's reorder went
-        from 2.1 to 1.3 ms (125k particles, one collider, 2 threads; README, sixth session)."""
+        from 2.1 to 1.3 ms (125k particles, one collider, 2 threads; docs/performance.md, sixth
+        session)."""
         if self.rows == 0:
             return
         if self._spare is None or self._spare[0].shape != self._d.shape:

@@ -80,8 +80,8 @@ def test_dfsph_warm_start_saves_density_iterations():
     # measured 2026-12-17: 0.27% with the Numba cache loaded and 0.63% compiled afresh (the
     # machine code differs, and so does the round-off the solve's tolerance leaves), 0.0436
     # either way and with 1 or 2 threads. The tenth session's estimated first density
-    # stiffness (README) passed the tolerances above at 1.24% and 0.0490, and at 0.57% and
-    # 0.0465 with the last step's viscous acceleration; this guard fails both.
+    # stiffness (docs/performance.md) passed the tolerances above at 1.24% and 0.0490, and at
+    # 0.57% and 0.0465 with the last step's viscous acceleration; this guard fails both.
     ("dfsph", 0.008, 0.046),
     # measured 2026-12-17 (eleventh session): 0.40% compiled afresh on 2 threads, 0.53% from
     # the cache on 1, 0.0475 either way (1,233 steps)
