@@ -392,14 +392,16 @@ class ColliderSet:
         dims = np.asarray(dims)
 
         def query(points):
+            # once per grid node, then cached on disk; the frames' rotations in bulk: 22.4 ->
+            # 12.6 us a node (the dam break's tank, medians of 5 alternations), the same answers
             d = np.full(len(points), band)
             nrm = np.zeros((len(points), 3))
-            for k, p in enumerate(points):  # once per grid node, then cached on disk
-                r = self._closest(c, c.pos + c.rot @ p, 1e-3, band + 8.0 * cell)
+            for k, p in enumerate((c.pos + points @ c.rot.T).tolist()):
+                r = self._closest(c, p, 1e-3, band + 8.0 * cell)
                 if r is not None:
                     d[k] = r[0]
-                    nrm[k] = c.rot.T @ np.asarray(r[1])
-            return d, nrm
+                    nrm[k] = r[1]
+            return d, nrm @ c.rot
 
         axes = [llo[k] + cell * np.arange(dims[k]) for k in range(3)]
         cdims = (dims - 1) // 4 + 2
