@@ -71,7 +71,7 @@ def _cpu_model() -> str:
 
 def describe() -> dict:
     """What the machine is (no timing): CPU model, LLVM's target name, vector features,
-    logical CPUs, Numba's threads and threading layer."""
+    logical CPUs, Numba's threads, and the Python and Numba versions."""
     import llvmlite.binding as ll
 
     features = ll.get_host_cpu_features()
