@@ -12,7 +12,9 @@ particle-step, so:
   candidates; a scene without colliders makes no query at all (``queries`` counts them);
 - ``mode = "cached"`` (default for static and kinematic colliders): ``getClosestPoints`` is
   sampled once on a grid around the collider, in its body frame, and cached on disk keyed by
-  the URDF's content, scale and resolution; each step looks it up in Numba;
+  the URDF's content, scale and resolution; each step looks it up in Numba. A new grid's node
+  queries are split among forked processes (FORKED_NODES below: the peer's 8M-node tank
+  85 -> 58 s on 2 cores);
 - ``mode = "direct"``: the exact reference, one query per candidate particle per step.
 
 A static mesh is loaded as a two-sided concave triangle mesh (``concave="yes"`` in the URDF, or
@@ -30,7 +32,12 @@ from __future__ import annotations
 
 import hashlib
 import math
+import mmap
 import os
+import signal
+import sys
+import time
+import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
@@ -50,6 +57,45 @@ GRID_VERSION = 9
 GRID_FIELDS = ("dist", "sdist", "normal", "flags")  # a cache entry: ``_save_grid``
 CACHE_DIR = os.environ.get("SPH_BULLET_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                             "sph_bullet"))
+# FORKED_NODES: a new collider's grid asks PyBullet once per node near its surface (12.6 us a
+# node; 490,076 nodes for the dam break's tank at 12 mm, 8.2M for the peer's tank). PyBullet
+# holds the GIL and has no batched query, so the nodes are split among forked copies of the
+# process, each asking its own copy of the world (DIRECT clients only: the physics lives in
+# the process). ``SPH_BULLET_GRID_WORKERS`` caps the processes (default: the CPUs this process
+# may run on; 1 queries in this process only); fewer nodes than ``FORK_MIN_NODES`` are not
+# worth a fork.
+FORK_MIN_NODES = 20_000
+# a child still running this many seconds (plus five times the parent's own share) after the
+# parent finished its share is stopped and its share asked again in the parent
+FORK_GRACE = 30.0
+
+
+def grid_workers() -> int:
+    """Processes that build a new collider's grid (FORKED_NODES): ``SPH_BULLET_GRID_WORKERS``,
+    else the CPUs this process may run on."""
+    raw = os.environ.get("SPH_BULLET_GRID_WORKERS", "").strip()
+    if raw:
+        try:
+            value = int(raw)
+        except ValueError:
+            raise ConfigError(f"SPH_BULLET_GRID_WORKERS: expected a whole number of processes, "
+                              f"got {raw!r}") from None
+        if value < 1:
+            raise ConfigError(f"SPH_BULLET_GRID_WORKERS: must be at least 1, got {value}")
+        return value
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _stop(pid: int):
+    """Kill and reap a forked grid worker (``ColliderSet._closest_nodes``)."""
+    try:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    except OSError:
+        pass
 
 
 def quat_to_matrix(q) -> np.ndarray:
@@ -211,6 +257,7 @@ class ColliderSet:
         self._mask = None
         self._cand = np.zeros(1, np.int64)
         self._bounds = np.zeros(6)  # the particles' bounding box of the last query
+        self.grid_workers = grid_workers()  # processes that build a grid (FORKED_NODES)
 
     def __len__(self):
         return len(self.colliders)
@@ -286,6 +333,96 @@ class ColliderSet:
             return None
         best = min(pts, key=lambda q: q[8])
         return best[8] + radius, best[7]
+
+    def _closest_into(self, c: Collider, points, radius: float, threshold: float, out):
+        """``_closest`` at each row of ``points`` (world frame) into ``out`` (n, 4): the distance
+        and the normal; rows beyond ``threshold`` are left as they are."""
+        for k, p in enumerate(points.tolist()):
+            r = self._closest(c, p, radius, threshold)
+            if r is not None:
+                out[k, 0] = r[0]
+                out[k, 1:] = r[1]
+
+    def _closest_nodes(self, c: Collider, points, radius: float, threshold: float,
+                       default: float) -> np.ndarray:
+        """(n, 4) distance and normal of ``_closest`` at ``points`` (world frame), ``default``
+        and a zero normal beyond ``threshold``; split among forked processes where it pays
+        (FORKED_NODES). A process that fails has its share asked again here, so the answer
+        is the same as from one process (tested)."""
+        n = len(points)
+        workers = self.grid_workers if n >= FORK_MIN_NODES and self._forkable() else 1
+        if workers <= 1:
+            out = np.zeros((n, 4))
+            out[:, 0] = default
+            self._closest_into(c, points, radius, threshold, out)
+            return out
+        cuts = np.linspace(0, n, workers + 1).astype(np.int64)
+        buf = mmap.mmap(-1, n * 4 * 8)  # anonymous and shared with the children
+        out = np.frombuffer(buf, np.float64).reshape(n, 4)
+        out[:, 0] = default
+        out[:, 1:] = 0.0
+        children = {}
+        try:
+            for w in range(1, workers):
+                a, b = int(cuts[w]), int(cuts[w + 1])
+                with warnings.catch_warnings():
+                    # Python >= 3.12 warns of fork in a threaded process (Numba's pool); the
+                    # child runs no thread, only PyBullet and NumPy, and leaves by os._exit
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    pid = os.fork()
+                if pid == 0:  # pragma: no cover (the child's coverage is not collected)
+                    code = 1
+                    try:
+                        self._closest_into(c, points[a:b], radius, threshold, out[a:b])
+                        code = 0
+                    finally:
+                        os._exit(code)
+                children[pid] = (a, b)
+            start = time.perf_counter()
+            self._closest_into(c, points[: cuts[1]], radius, threshold, out[: cuts[1]])
+            # a share as large as this process's takes as long; one that takes far longer (a
+            # child stuck on a lock it inherited) is stopped and asked again here
+            deadline = time.perf_counter() + 5.0 * (time.perf_counter() - start) + FORK_GRACE
+            while children:
+                for pid in list(children):
+                    done, status = os.waitpid(pid, os.WNOHANG)
+                    if done:
+                        a, b = children.pop(pid)
+                        if os.waitstatus_to_exitcode(status) == 0:
+                            self.queries += b - a
+                        else:  # ask its share again here
+                            self._redo(c, points, radius, threshold, default, out, a, b)
+                if children and time.perf_counter() > deadline:
+                    for pid in list(children):
+                        _stop(pid)
+                        self._redo(c, points, radius, threshold, default, out,
+                                   *children.pop(pid))
+                elif children:
+                    time.sleep(0.005)
+            return np.array(out)
+        finally:
+            for pid in children:  # interrupted: stop the others
+                _stop(pid)
+            del out
+            buf.close()
+
+    def _redo(self, c: Collider, points, radius, threshold, default, out, a: int, b: int):
+        """Rows ``[a, b)`` of ``_closest_nodes`` asked again in this process."""
+        out[a:b, 0] = default
+        out[a:b, 1:] = 0.0
+        self._closest_into(c, points[a:b], radius, threshold, out[a:b])
+
+    def _forkable(self) -> bool:
+        """Whether grid queries may run in forked processes: Linux (fork is the platform's
+        own), and a DIRECT client, whose world lives in this process (a GUI or shared-memory
+        client's does not)."""
+        if not sys.platform.startswith("linux"):
+            return False
+        try:
+            info = pb.getConnectionInfo(physicsClientId=self.client)
+        except pb.error:
+            return False
+        return bool(info.get("isConnected")) and info.get("connectionMethod") == pb.DIRECT
 
     def _cache_key(self, c: Collider) -> str:
         h = hashlib.sha256()
@@ -394,14 +531,9 @@ class ColliderSet:
         def query(points):
             # once per grid node, then cached on disk; the frames' rotations in bulk: 22.4 ->
             # 12.6 us a node (the dam break's tank, medians of 5 alternations), the same answers
-            d = np.full(len(points), band)
-            nrm = np.zeros((len(points), 3))
-            for k, p in enumerate((c.pos + points @ c.rot.T).tolist()):
-                r = self._closest(c, p, 1e-3, band + 8.0 * cell)
-                if r is not None:
-                    d[k] = r[0]
-                    nrm[k] = r[1]
-            return d, nrm @ c.rot
+            out = self._closest_nodes(c, c.pos + points @ c.rot.T, 1e-3, band + 8.0 * cell,
+                                      band)
+            return out[:, 0], out[:, 1:] @ c.rot
 
         axes = [llo[k] + cell * np.arange(dims[k]) for k in range(3)]
         cdims = (dims - 1) // 4 + 2

@@ -319,3 +319,76 @@ def test_grid_cache_gives_the_built_grid_and_rebuilds_a_corrupt_entry(client, tm
     assert sampled == [1]
     np.testing.assert_array_equal(again.dist, built.dist)
     assert C.ColliderSet._load_grid(again, str(entry), built.dist.shape)  # written again
+
+
+def _fresh_grid(client, workers, monkeypatch, tmp_path, sub):
+    """The sphere's grid built afresh (its own empty cache) by ``workers`` processes."""
+    import sph_bullet.colliders as C
+    monkeypatch.setattr(C, "CACHE_DIR", str(tmp_path / sub))
+    monkeypatch.setattr(C, "FORK_MIN_NODES", 0)
+    cs = ColliderSet(client, 0.01, 0.04)
+    cs.grid_workers = workers
+    c = cs.load(f"{URDF}/sphere.urdf", position=(0, 0, 0))
+    return cs, c
+
+
+def test_grid_built_by_forked_processes_is_the_grid_of_one(client, tmp_path, monkeypatch):
+    # a new collider's node queries are split among forked processes (FORKED_NODES); the grid
+    # must be the one a single process builds, bit for bit, with every query counted
+    one_set, one = _fresh_grid(client, 1, monkeypatch, tmp_path, "one")
+    assert one_set._forkable()
+    calls = []
+    real = ColliderSet._closest_into
+
+    def spy(self, c, points, *a):
+        calls.append(len(points))  # the parent's shares only (a child's list is its own)
+        return real(self, c, points, *a)
+    monkeypatch.setattr(ColliderSet, "_closest_into", spy)
+    three_set, three = _fresh_grid(client, 3, monkeypatch, tmp_path, "three")
+    assert three_set.queries == one_set.queries
+    assert len(calls) == 2 and sum(calls) < 0.5 * three_set.queries  # a third of each pass here
+    for k in ("dist", "sdist", "normal", "flags"):
+        np.testing.assert_array_equal(getattr(one, k), getattr(three, k), err_msg=k)
+
+
+def test_grid_worker_that_fails_or_hangs_has_its_share_asked_again(client, tmp_path,
+                                                                   monkeypatch):
+    import os
+    import time
+    import sph_bullet.colliders as C
+    _, one = _fresh_grid(client, 1, monkeypatch, tmp_path, "one")
+    parent = os.getpid()
+    real = ColliderSet._closest_into
+
+    def failing(self, *a):
+        if os.getpid() != parent:
+            raise RuntimeError("a worker's failure")
+        return real(self, *a)
+    monkeypatch.setattr(ColliderSet, "_closest_into", failing)
+    _, failed = _fresh_grid(client, 2, monkeypatch, tmp_path, "failed")
+    np.testing.assert_array_equal(failed.dist, one.dist)
+    np.testing.assert_array_equal(failed.normal, one.normal)
+
+    def hanging(self, *a):
+        if os.getpid() != parent:
+            time.sleep(600)
+        return real(self, *a)
+    monkeypatch.setattr(ColliderSet, "_closest_into", hanging)
+    monkeypatch.setattr(C, "FORK_GRACE", 0.5)
+    t0 = time.perf_counter()
+    _, hung = _fresh_grid(client, 2, monkeypatch, tmp_path, "hung")
+    assert time.perf_counter() - t0 < 60.0  # stopped, not waited for
+    np.testing.assert_array_equal(hung.dist, one.dist)
+
+
+def test_grid_workers_setting(monkeypatch):
+    from sph_bullet.colliders import grid_workers
+    from sph_bullet.params import ConfigError
+    monkeypatch.setenv("SPH_BULLET_GRID_WORKERS", "3")
+    assert grid_workers() == 3
+    monkeypatch.delenv("SPH_BULLET_GRID_WORKERS")
+    assert grid_workers() >= 1
+    for bad in ("0", "two"):
+        monkeypatch.setenv("SPH_BULLET_GRID_WORKERS", bad)
+        with pytest.raises(ConfigError, match="SPH_BULLET_GRID_WORKERS"):
+            grid_workers()
