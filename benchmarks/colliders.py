@@ -1,11 +1,15 @@
 """Collider queries: cached grid against direct PyBullet calls, time and error.
 
-    python benchmarks/colliders.py [--particles N] [--spacing S] [--json]
+    python benchmarks/colliders.py [--particles N] [--spacing S] [--fresh-grids] [--json]
 
 For each shipped collider: the time of one query pass over N random points near it in both
 modes (cached: Numba lookup; direct: one getClosestPoints per broad-phase candidate), and the
 cached mode's error against direct (distance, normal angle) where the exact distance is within
 the kernel support.
+
+``--fresh-grids``: each collider's grid is also built afresh (an empty cache of its own), once
+in this process (``SPH_BULLET_GRID_WORKERS=1``) and once split among the forked processes
+(``colliders.FORKED_NODES``), and the two grids are compared bit for bit.
 """
 from __future__ import annotations
 
@@ -27,6 +31,34 @@ REGIONS = {
 }
 
 
+def fresh_builds(cid, urdf: str, spacing: float) -> dict:
+    """The collider's grid built afresh in one process, then by the forked workers."""
+    import tempfile
+
+    import numpy as np
+
+    import sph_bullet.colliders as C
+
+    out, grids = {}, []
+    saved = C.CACHE_DIR
+    try:
+        for label, workers in (("1", 1), ("forked", C.grid_workers())):
+            with tempfile.TemporaryDirectory() as tmp:
+                C.CACHE_DIR = tmp
+                cs = C.ColliderSet(cid, spacing / 2, 2 * spacing)
+                cs.grid_workers = workers
+                t0 = time.perf_counter()
+                c = cs.load(urdf)
+                out[f"fresh_build_{label}_s"] = time.perf_counter() - t0
+                grids.append([getattr(c, k).copy() for k in C.GRID_FIELDS])
+                out["fresh_nodes_queried"] = cs.queries
+                out["fresh_workers"] = workers
+    finally:
+        C.CACHE_DIR = saved
+    out["fresh_same_grid"] = all(np.array_equal(p, q) for p, q in zip(*grids))
+    return out
+
+
 def main(argv=None):
     import numpy as np
     import pybullet as pb
@@ -37,6 +69,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--particles", type=int, default=20000)
     ap.add_argument("--spacing", type=float, default=0.02)
+    ap.add_argument("--fresh-grids", action="store_true",
+                    help="also build each grid afresh in one process and in forked ones")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     cid = pb.connect(pb.DIRECT)
@@ -69,6 +103,11 @@ def main(argv=None):
                      "normal_err_deg_median": float(np.median(ang)),
                      "normal_err_deg_p99": float(np.percentile(ang, 99))})
         r = rows[-1]
+        if a.fresh_grids:
+            r.update(fresh_builds(cid, os.path.join(root, name), a.spacing))
+            print(f"{name:<20} fresh grid: {r['fresh_nodes_queried']} queries, one process "
+                  f"{r['fresh_build_1_s']:.2f} s, {r['fresh_workers']} processes "
+                  f"{r['fresh_build_forked_s']:.2f} s, same grid: {r['fresh_same_grid']}")
         print(f"{name:<20} cached {tc * 1e3:7.2f} ms  direct {td * 1e3:8.1f} ms "
               f"({r['direct_us_per_candidate']:.2f} us/query)  x{r['speedup']:.0f}  "
               f"dist err median {r['dist_err_median']:.1e} p99 {r['dist_err_p99']:.1e} m  "

@@ -547,11 +547,11 @@ def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, one, incoming
 
 @njit(parallel=True, cache=True)
 def add_one_sided(cell_start, bounds, nbr, cnt, one, incoming, foreign, n_foreign, deg,
-                  overflow):
+                  overflow, longest):
     """The queued pairs ``(j, i)`` of ``build_half_list_dense`` into row j as one-sided
     entries (each run takes those with j in it, from every run's queue), then ``deg[j]``:
     j's neighbours in the full sense, self included (1 + its row + how often its own run
-    lists it), ``incoming`` left zero."""
+    lists it), ``incoming`` left zero; ``longest[run]``: the run's longest row."""
     runs = foreign.shape[0]
     width = nbr.shape[1]
     for gr in prange(runs):
@@ -566,9 +566,12 @@ def add_one_sided(cell_start, bounds, nbr, cnt, one, incoming, foreign, n_foreig
                         one[j] += 1
                     else:
                         overflow[0] = max(overflow[0], k + 1)
+        most = 0
         for j in range(lo, hi):
             deg[j] = 1 + cnt[j] + one[j] + incoming[j]
             incoming[j] = 0
+            most = max(most, cnt[j] + one[j])
+        longest[gr] = most
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -737,7 +740,15 @@ class HashGrid:
     """
 
     MAX_CAPACITY = 1024
-    HALF_WIDTH = 0.6  # the half lists' first row width, as a share of the capacity (grows)
+    HALF_WIDTH = 0.6  # the half lists' first row width, as a share of the capacity (fitted)
+    # FITTED_ROWS: after a half build whose rows are more than 2 entries wider than the
+    # longest row plus a slack (max(4, longest / 8)), the next build narrows them to that; a
+    # longer row widens them again (``_build_half``, to 1.25x the row, rebuilding that step).
+    # A pass reads only a row's entries, but the padding is memory the passes stream. Peer dam
+    # break, its state at t = 0.35 s (longest row 36, 15.2 entries on average), the whole step
+    # against rows of 45 (medians of paired blocks of 10 steps in one process): 0.83-0.96x at
+    # width 40 (fitted: 0.927x over 24 blocks), 1.17x at 48, 1.54x at 64. Over its whole
+    # second: widths 32-47 (median 39), 7 changes and 6 rebuilds in 726 steps.
 
     def __init__(self, n: int, h: float, capacity: int, grow: bool = False,
                  cut: float | None = None):
@@ -776,6 +787,8 @@ class HashGrid:
         self._incoming = np.zeros(n, np.int32)
         self._foreign = np.zeros((0, 0, 2), INDEX)
         self._n_foreign = np.zeros(0, np.int64)
+        self._longest = np.zeros(0, np.int64)
+        self._fit_width = 0  # the half rows' width for the next build (FITTED_ROWS), 0: keep
         self.overflow = np.zeros(2, np.int64)
         self._kept = None  # the lists as built, (nbr, cnt, one) or (nbr, cnt), when ``cut`` < h
 
@@ -880,10 +893,15 @@ class HashGrid:
         if self.hnbr.shape[0] != n or width == 0:
             width = max(8, int(self.HALF_WIDTH * self.capacity))
             self.hnbr = np.empty((n, width), INDEX)
+        elif self._fit_width and self._fit_width != width:
+            width = self._fit_width
+            self.hnbr = np.empty((n, width), INDEX)
+        self._fit_width = 0
         runs = numba.get_num_threads()
         if self._foreign.shape[0] != runs:
             self._foreign = np.zeros((runs, n // 8 + 1024, 2), INDEX)
             self._n_foreign = np.zeros(runs, np.int64)
+            self._longest = np.zeros(runs, np.int64)
         if self._incoming.shape[0] != n:
             self._incoming = np.zeros(n, np.int32)
             self.hone = np.zeros(n, np.int32)
@@ -898,7 +916,8 @@ class HashGrid:
                               self.overflow)
         if self.overflow[1] == 0:
             add_one_sided(starts, bounds, self.hnbr, self.hcnt, self.hone, self._incoming,
-                          self._foreign, self._n_foreign, self.deg, self.overflow)
+                          self._foreign, self._n_foreign, self.deg, self.overflow,
+                          self._longest)
         need, queued = int(self.overflow[0]), int(self.overflow[1])
         if need or queued:
             self._incoming[:] = 0
@@ -915,6 +934,11 @@ class HashGrid:
         if self.rows.shape[0] != runs + 1:
             self.rows = np.zeros(runs + 1, np.int64)
         run_starts(starts, bounds, self.rows)
+        # FITTED_ROWS: rows wider than the longest plus a slack are narrowed at the next build
+        longest = int(self._longest.max()) if n else 0
+        fit = max(8, longest + max(4, longest // 8))
+        if width > fit + 2:
+            self._fit_width = fit
         most = int(self.deg.max()) if n else 0
         if most > self.capacity:
             self._overflowed(most, stacklevel=5)  # raises, or raises the capacity (the

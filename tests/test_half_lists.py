@@ -97,6 +97,29 @@ def test_rows_widen_silently_and_the_capacity_still_counts_full_neighbours():
     _check_half_lists(g, xs, 0.1)
 
 
+def test_rows_narrow_to_the_longest_row_and_widen_again():
+    # FITTED_ROWS: rows far wider than the longest are narrowed at the next build (the lists'
+    # padding is memory traffic in every pass); a longer row later widens them again; the
+    # lists stay exact throughout
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0, 0.6, size=(4000, 3))
+    g, xs = _dense(x, 0.08, capacity=256)
+    first = g.hnbr.shape[1]
+    longest = int((g.hcnt + g.hone).max())
+    slack = max(4, longest // 8)
+    assert first == int(HashGrid.HALF_WIDTH * 256) > longest + slack + 2
+    g.build(xs, dense=True, half=True)
+    assert g.hnbr.shape[1] == longest + slack  # narrowed
+    _check_half_lists(g, xs, 0.08)
+    g.build(xs, dense=True, half=True)
+    assert g.hnbr.shape[1] == longest + slack  # kept
+    packed = np.concatenate([xs, rng.uniform(0.0, 0.03, size=(60, 3))])  # a dense clump
+    xp = np.ascontiguousarray(packed[g.spatial_order(packed)])
+    g.build(xp, dense=True, half=True)
+    assert g.hnbr.shape[1] >= int((g.hcnt + g.hone).max()) > longest + slack  # widened
+    _check_half_lists(g, xp, 0.08)
+
+
 def test_runs_cover_the_particles_in_order_and_split_them_evenly():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 0.6, size=(5000, 3))
