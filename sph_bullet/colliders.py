@@ -352,15 +352,12 @@ class ColliderSet:
         n = len(points)
         workers = self.grid_workers if n >= FORK_MIN_NODES and self._forkable() else 1
         if workers <= 1:
-            out = np.zeros((n, 4))
-            out[:, 0] = default
-            self._closest_into(c, points, radius, threshold, out)
+            out = np.empty((n, 4))
+            self._fill_rows(c, points, radius, threshold, default, out, 0, n)
             return out
         cuts = np.linspace(0, n, workers + 1).astype(np.int64)
         buf = mmap.mmap(-1, n * 4 * 8)  # anonymous and shared with the children
-        out = np.frombuffer(buf, np.float64).reshape(n, 4)
-        out[:, 0] = default
-        out[:, 1:] = 0.0
+        out = np.frombuffer(buf, np.float64).reshape(n, 4)  # each share fills its own rows
         children = {}
         try:
             for w in range(1, workers):
@@ -373,13 +370,13 @@ class ColliderSet:
                 if pid == 0:  # pragma: no cover (the child's coverage is not collected)
                     code = 1
                     try:
-                        self._closest_into(c, points[a:b], radius, threshold, out[a:b])
+                        self._fill_rows(c, points, radius, threshold, default, out, a, b)
                         code = 0
                     finally:
                         os._exit(code)
                 children[pid] = (a, b)
             start = time.perf_counter()
-            self._closest_into(c, points[: cuts[1]], radius, threshold, out[: cuts[1]])
+            self._fill_rows(c, points, radius, threshold, default, out, 0, int(cuts[1]))
             # a share as large as this process's takes as long; one that takes far longer (a
             # child stuck on a lock it inherited) is stopped and asked again here
             deadline = time.perf_counter() + 5.0 * (time.perf_counter() - start) + FORK_GRACE
@@ -391,12 +388,12 @@ class ColliderSet:
                         if os.waitstatus_to_exitcode(status) == 0:
                             self.queries += b - a
                         else:  # ask its share again here
-                            self._redo(c, points, radius, threshold, default, out, a, b)
+                            self._fill_rows(c, points, radius, threshold, default, out, a, b)
                 if children and time.perf_counter() > deadline:
                     for pid in list(children):
                         _stop(pid)
-                        self._redo(c, points, radius, threshold, default, out,
-                                   *children.pop(pid))
+                        self._fill_rows(c, points, radius, threshold, default, out,
+                                        *children.pop(pid))
                 elif children:
                     time.sleep(0.005)
             return np.array(out)
@@ -406,8 +403,10 @@ class ColliderSet:
             del out
             buf.close()
 
-    def _redo(self, c: Collider, points, radius, threshold, default, out, a: int, b: int):
-        """Rows ``[a, b)`` of ``_closest_nodes`` asked again in this process."""
+    def _fill_rows(self, c: Collider, points, radius, threshold, default, out, a: int, b: int):
+        """Rows ``[a, b)`` of ``_closest_nodes``' answer: ``default`` and a zero normal, then
+        ``_closest`` where the surface is within ``threshold`` (a share, or a share asked
+        again after its process failed)."""
         out[a:b, 0] = default
         out[a:b, 1:] = 0.0
         self._closest_into(c, points[a:b], radius, threshold, out[a:b])
