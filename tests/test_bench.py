@@ -53,7 +53,10 @@ def test_scaling_interleaved_times_every_size_in_each_round():
 
 
 def test_measure_counts_particles_pairs_and_phases():
-    r = bench.measure(2000, "wcsph", steps=2, repeats=1)
+    # three repeats, the median one reported (as the bench does): one repeat of 2 steps is
+    # about 3 ms, and a single stall of the host's (4 ms in a CI run) left its phases at a
+    # third of the step
+    r = bench.measure(2000, "wcsph", steps=2, repeats=3)
     assert r["particles"] == 13 ** 3
     # a cubic lattice at h = 2 spacings: 33 within h inside (self included), fewer at faces
     assert 15.0 < r["pairs_per_particle"] < 34.0

@@ -375,10 +375,21 @@ def test_grid_worker_that_fails_or_hangs_has_its_share_asked_again(client, tmp_p
         return real(self, *a)
     monkeypatch.setattr(ColliderSet, "_closest_into", hanging)
     monkeypatch.setattr(C, "FORK_GRACE", 0.5)
-    t0 = time.perf_counter()
+    filled = []
+    fill = ColliderSet._fill_rows
+
+    def spy(self, c, points, radius, threshold, default, out, a, b):
+        if os.getpid() == parent:
+            filled.append((a, b, len(points)))
+        return fill(self, c, points, radius, threshold, default, out, a, b)
+    monkeypatch.setattr(ColliderSet, "_fill_rows", spy)
     _, hung = _fresh_grid(client, 2, monkeypatch, tmp_path, "hung")
-    assert time.perf_counter() - t0 < 60.0  # stopped, not waited for
     np.testing.assert_array_equal(hung.dist, one.dist)
+    # the hung child's share (the second half of each pass) was asked again here: it was
+    # stopped, not waited for
+    passes = {n for _, _, n in filled}
+    assert len(passes) == 2
+    assert all(any(a > 0 and b == n for a, b, m in filled if m == n) for n in passes)
 
 
 def test_grid_workers_setting(monkeypatch):
