@@ -53,16 +53,42 @@ def test_scaling_interleaved_times_every_size_in_each_round():
 
 
 def test_measure_counts_particles_pairs_and_phases():
-    # three repeats, the median one reported (as the bench does): one repeat of 2 steps is
-    # about 3 ms, and a single stall of the host's (4 ms in a CI run) left its phases at a
-    # third of the step
     r = bench.measure(2000, "wcsph", steps=2, repeats=3)
     assert r["particles"] == 13 ** 3
     # a cubic lattice at h = 2 spacings: 33 within h inside (self included), fewer at faces
     assert 15.0 < r["pairs_per_particle"] < 34.0
     assert {"neighbors", "density", "pressure", "forces", "integration"} <= set(r["phases"])
-    total = sum(r["phases"].values())
-    assert total == pytest.approx(r["us_per_particle_step"], rel=0.25)
+    assert all(v > 0.0 for v in r["phases"].values())
+    # the phases are disjoint spans inside the steps of the repeat reported, so their sum is
+    # at most its time whatever the host's speed (a phase timed inside another, counted
+    # twice, would break it; the time not in a phase is the step loop's own; the slack is
+    # the phases' rounding to 4 decimals)
+    assert sum(r["phases"].values()) <= r["us_per_particle_step"] + 1e-4 * len(r["phases"])
+
+
+def test_phase_timer_adds_each_span_once_to_its_phase(monkeypatch):
+    """The timers' bookkeeping against a clock that moves only when told: each span's
+    seconds go to its own phase, a call counted each time, and an exception still closes
+    its span."""
+    from sph_bullet import timers
+    now = [0.0]
+    monkeypatch.setattr(timers.time, "perf_counter", lambda: now[0])
+    t = timers.PhaseTimer()
+    for dt in (0.5, 0.25):
+        with t("density"):
+            now[0] += dt
+        now[0] += 10.0  # between phases: no phase's time
+    with pytest.raises(ValueError):
+        with t("forces"):
+            now[0] += 2.0
+            raise ValueError
+    assert t.seconds == {"density": 0.75, "forces": 2.0}
+    assert t.calls == {"density": 2, "forces": 1}
+    assert t.total == 2.75
+    assert t.per_particle_step_us(1000) == {"density": 750.0, "forces": 2000.0}
+    assert t.table().splitlines()[1].startswith("forces")  # the largest share first
+    t.reset()
+    assert t.total == 0.0 and t.calls == {}
 
 
 def test_half_and_full_lists_count_the_same_pairs_and_compare_in_one_process(capsys):
