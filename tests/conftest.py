@@ -1,9 +1,18 @@
 import os
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+
+
+@pytest.fixture(autouse=True)
+def _from_the_project_root(monkeypatch):
+    """Every test runs in the project's root, whatever folder pytest was started in: the tests
+    name its files as the README's commands do (``urdf/pool.urdf``, ``scenes/box.toml``)."""
+    monkeypatch.chdir(ROOT)
 
 
 def assert_same_states(a, b, x_tol, v_rel, p_rel, v_min=1e-3):
