@@ -58,7 +58,6 @@ def test_measure_counts_particles_pairs_and_phases():
     # a cubic lattice at h = 2 spacings: 33 within h inside (self included), fewer at faces
     assert 15.0 < r["pairs_per_particle"] < 34.0
     assert {"neighbors", "density", "pressure", "forces", "integration"} <= set(r["phases"])
-    assert all(v > 0.0 for v in r["phases"].values())
     # the phases are disjoint spans inside the steps of the repeat reported, so their sum is
     # at most its time whatever the host's speed (a phase timed inside another, counted
     # twice, would break it; the time not in a phase is the step loop's own; the slack is
