@@ -37,6 +37,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .simd import LANES, select
+
 P1 = 73856093
 P2 = 19349663
 P3 = 83492791
@@ -141,28 +143,21 @@ def permute(arr, order, scratch):
 
 @njit(cache=True, inline="always")
 def _scratch(size):
-    """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection."""
-    return (np.empty(size, INDEX), np.empty(size), np.empty(size), np.empty(size),
-            np.empty(size), np.empty(size, INDEX))
+    """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection, with
+    the slack ``simd.compact`` reads and writes past the candidates."""
+    n = size + LANES - 1
+    return (np.empty(n, INDEX), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+            np.empty(n, INDEX))
 
 
 @njit(cache=True, inline="always")
 def _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel, q0=0):
     """The candidates ``q0:nc`` within ``sqrt(h2)`` of (xi, yi, zi) into ``sel``; returns their
-    count. Two passes: distances (vectorised), then a branch-free compaction. ``r2s`` is
-    indexed from 0 whatever ``q0`` (an offset start in it kept the half build from
-    vectorising: 13.8 against 12.1 ms)."""
-    m = nc - q0
-    for q in range(m):
-        rx = xi - cxs[q0 + q]
-        ry = yi - cys[q0 + q]
-        rz = zi - czs[q0 + q]
-        r2s[q] = rx * rx + ry * ry + rz * rz
-    k = 0
-    for q in range(m):
-        sel[k] = cid[q0 + q]
-        k += r2s[q] < h2
-    return k
+    count. Two passes: distances (vectorised), then a branch-free compaction, four candidates
+    at a time where the host has AVX (``simd.compact``). ``r2s`` is indexed from 0 whatever
+    ``q0`` (an offset start in it kept the half build from vectorising: 13.8 against 12.1
+    ms)."""
+    return select(xi, yi, zi, cid, cxs, cys, czs, q0, nc, h2, r2s, sel)
 
 
 @njit(cache=True, inline="always")
