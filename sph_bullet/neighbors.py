@@ -154,7 +154,7 @@ def _scratch(size):
 def _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel, q0=0):
     """The candidates ``q0:nc`` within ``sqrt(h2)`` of (xi, yi, zi) into ``sel``; returns their
     count. Two passes: distances (vectorised), then a branch-free compaction, four candidates
-    at a time where the host has AVX (``simd.compact``). ``r2s`` is indexed from 0 whatever
+    at a time where the host has AVX (``simd.select``). ``r2s`` is indexed from 0 whatever
     ``q0`` (an offset start in it kept the half build from vectorising: 13.8 against 12.1
     ms)."""
     return select(xi, yi, zi, cid, cxs, cys, czs, q0, nc, h2, r2s, sel)

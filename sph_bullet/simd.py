@@ -1,4 +1,4 @@
-"""Vector instructions Numba does not emit by itself: the neighbour build's stream compaction.
+"""Vector code Numba does not emit by itself: the neighbour build's stream compaction.
 
 The neighbour build tests each particle against the candidates of its cells (about 110 a
 particle for the half lists at the dam break's density, 15 of them kept) and packs the kept
@@ -8,20 +8,28 @@ because each store's address depends on the count so far, so it runs at 3-4 cycl
 candidate and dominates the build (1.0-1.2 ns of the 1.3-1.5 ns a candidate costs, against
 0.28 ns for the vectorised distance pass).
 
-``compact`` packs four candidates at a time, the classic SIMD left-pack (Lemire et al.,
-"Stream VByte", and the AVX2 "left pack" of Intel's optimisation manual): the four distances'
+``select`` packs four candidates at a time, the classic SIMD left-pack (as in Lemire et
+al.'s Stream VByte decoder, and the "left pack" of the AVX2 literature): the four distances'
 comparison gives a 4-bit mask (``vcmppd`` + ``vmovmskpd``), the mask indexes a table of 16
 lane permutations (``LEFT_PACK``), one ``vpermilps`` moves the kept indices to the front of a
 four-lane vector, which is stored whole at ``sel[k]``, and ``k`` grows by the mask's popcount.
-No branch and no per-candidate store: 0.51 against 1.23 ns a candidate with the distances
-(microbenchmark, 112 candidates, 15.5 % kept, znver3). The result is the scalar loop's, entry
-for entry (``tests/test_neighbors.py`` checks both against each other and the lists against
-brute force).
+No branch and no per-candidate store. Microbenchmark (112 candidates, 15.5 % kept, znver3):
+0.51 against 1.23 ns a candidate, distances included.
+
+The distances are still computed in a pass of their own, into ``r2s``, but four lanes to a
+store (``_distance4``) so that the packing's four-lane loads are forwarded whole from those
+stores. LLVM's vectorised loop ends in scalar stores, which a four-lane load cannot be
+forwarded from (it waits for them to reach the cache): that form took the half build at the
+peer dam break's state (t = 0.35 s, 117,649 particles, 2 threads) from 12.1 to 16.7 ms; the
+distances computed in registers inside the packing, 8.2-8.8 ms; the two passes as here,
+7.6-7.9 ms (the scalar loops: 10.5-11.5 ms; medians of 41, one process). The result is the
+scalar loop's, entry for entry (``tests/test_simd.py``; the lists against brute force in
+``tests/test_neighbors.py``).
 
 It needs AVX (``vpermilps`` with a variable control). ``HAVE_AVX`` is read from the host as
-LLVM sees it; without AVX, or when ``NUMBA_CPU_NAME`` points Numba at another CPU (a portable
-cache), ``compact`` is the scalar loop. The buffers need 3 entries of slack past the
-candidates (``sel``, ``r2s`` and ``cid`` are read or written four lanes at a time).
+LLVM sees it; without AVX, or when ``NUMBA_CPU_NAME`` or ``NUMBA_CPU_FEATURES`` point Numba at
+another CPU (a portable cache), ``select`` is the scalar loop. The buffers need ``LANES - 1``
+entries of slack past the candidates (read or written four lanes at a time).
 """
 from __future__ import annotations
 
@@ -75,49 +83,73 @@ def _splat(builder, value, vty):
     return builder.shuffle_vector(v, ir.Constant(vty, ir.Undefined), zeros)
 
 
+V4D = ir.VectorType(ir.DoubleType(), 4)
+V4I = ir.VectorType(ir.IntType(32), 4)
+V4F = ir.VectorType(ir.FloatType(), 4)
+
+
+def _vector(context, builder, ty, array, at):
+    """Pointer to four lanes of ``array`` from entry ``at``, as a vector of type ``ty``."""
+    ptr = builder.gep(_data(context, builder, array[0], array[1]), [at])
+    return builder.bitcast(ptr, ty.as_pointer())
+
+
+def _is_array(a, *dtypes):
+    return isinstance(a, types.Array) and a.dtype in dtypes
+
+
 @intrinsic
-def _select4(typingctx, sel, k, cid, xs, ys, zs, c, xi, yi, zi, h2, lanes, table):
-    """``sel[k:k+4]`` <- those of ``cid[c:c+4]`` whose points ``(xs, ys, zs)[c:c+4]`` lie
-    within ``sqrt(h2)`` of ``(xi, yi, zi)``, of the lanes set in ``lanes`` (15: all four), in
-    order; returns ``k`` plus their count. Four lanes are stored whatever the count."""
-    index = (types.uint32, types.int32)
-    arrays = (sel, cid, xs, ys, zs, table)
-    if not (all(isinstance(a, types.Array) for a in arrays) and sel.dtype in index
-            and cid.dtype == sel.dtype and table.dtype == types.int32
-            and all(a.dtype == types.float64 for a in (xs, ys, zs))
-            and all(v == types.float64 for v in (xi, yi, zi, h2))):
+def _distance4(typingctx, r2s, q, xs, ys, zs, c, xi, yi, zi):
+    """``r2s[q:q+4]`` <- the squared distances of ``(xs, ys, zs)[c:c+4]`` from (xi, yi, zi),
+    one four-lane store (so that ``_pack4``'s load of them is forwarded from it whole)."""
+    if not (all(_is_array(a, types.float64) for a in (r2s, xs, ys, zs))
+            and all(v == types.float64 for v in (xi, yi, zi))):
         return None
-    sig = types.intp(sel, types.intp, cid, xs, ys, zs, types.intp, xi, yi, zi, h2,
-                     types.intp, table)
+    sig = types.void(r2s, types.intp, xs, ys, zs, types.intp, xi, yi, zi)
 
     def codegen(context, builder, signature, args):
-        sel_, k_, cid_, xs_, ys_, zs_, c_, xi_, yi_, zi_, h2_, lanes_, table_ = args
         t = signature.args
-        i32, i64 = ir.IntType(32), ir.IntType(64)
-        v4d = ir.VectorType(ir.DoubleType(), 4)
-        v4i = ir.VectorType(i32, 4)
-        v4f = ir.VectorType(ir.FloatType(), 4)
-
-        def load(ty, arr, value, at, align):
-            ptr = builder.gep(_data(context, builder, arr, value), [at])
-            return builder.load(builder.bitcast(ptr, ty.as_pointer()), align=align)
-
         r2 = None
-        for ty, coords, centre in ((t[3], xs_, xi_), (t[4], ys_, yi_), (t[5], zs_, zi_)):
-            d = builder.fsub(_splat(builder, centre, v4d), load(v4d, ty, coords, c_, 8))
+        for n in range(3):
+            coords = builder.load(_vector(context, builder, V4D, (t[2 + n], args[2 + n]),
+                                          args[5]), align=8)
+            d = builder.fsub(_splat(builder, args[6 + n], V4D), coords)
             d2 = builder.fmul(d, d)
             r2 = d2 if r2 is None else builder.fadd(r2, d2)
-        keep = builder.fcmp_ordered("<", r2, _splat(builder, h2_, v4d))
+        builder.store(r2, _vector(context, builder, V4D, (t[0], args[0]), args[1]), align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _pack4(typingctx, sel, k, cid, c, r2s, q, h2, lanes, table):
+    """``sel[k:k+4]`` <- those of ``cid[c:c+4]`` with ``r2s[q:q+4] < h2``, of the lanes set in
+    ``lanes`` (15: all four), in order; returns ``k`` plus their count. Four lanes are stored
+    whatever the count."""
+    if not (_is_array(sel, types.uint32, types.int32) and _is_array(cid, sel.dtype)
+            and _is_array(r2s, types.float64) and h2 == types.float64
+            and _is_array(table, types.int32)):
+        return None
+    sig = types.intp(sel, types.intp, cid, types.intp, r2s, types.intp, h2, types.intp,
+                     table)
+
+    def codegen(context, builder, signature, args):
+        sel_, k_, cid_, c_, r2s_, q_, h2_, lanes_, table_ = args
+        t = signature.args
+        i64 = ir.IntType(64)
+        r2 = builder.load(_vector(context, builder, V4D, (t[4], r2s_), q_), align=8)
+        keep = builder.fcmp_ordered("<", r2, _splat(builder, h2_, V4D))
         mask = builder.and_(builder.zext(builder.bitcast(keep, ir.IntType(4)), i64), lanes_)
-        control = load(v4i, t[12], table_, builder.mul(mask, ir.Constant(i64, LANES)), 4)
-        ids = load(v4i, t[2], cid_, c_, 4)
+        at = builder.mul(mask, ir.Constant(i64, LANES))
+        control = builder.load(_vector(context, builder, V4I, (t[8], table_), at), align=4)
+        ids = builder.load(_vector(context, builder, V4I, (t[2], cid_), c_), align=4)
         name = "llvm.x86.avx.vpermilvar.ps"
         permute = builder.module.globals.get(name) or ir.Function(
-            builder.module, ir.FunctionType(v4f, [v4f, v4i]), name)
-        packed = builder.call(permute, [builder.bitcast(ids, v4f), control])
-        out = builder.gep(_data(context, builder, t[0], sel_), [k_])
-        builder.store(builder.bitcast(packed, v4i), builder.bitcast(out, v4i.as_pointer()),
-                      align=4)
+            builder.module, ir.FunctionType(V4F, [V4F, V4I]), name)
+        packed = builder.call(permute, [builder.bitcast(ids, V4F), control])
+        builder.store(builder.bitcast(packed, V4I),
+                      _vector(context, builder, V4I, (t[0], sel_), k_), align=4)
         popcount = builder.module.declare_intrinsic("llvm.ctpop", [i64])
         return builder.add(k_, builder.call(popcount, [mask]))
 
@@ -126,13 +158,15 @@ def _select4(typingctx, sel, k, cid, xs, ys, zs, c, xi, yi, zi, h2, lanes, table
 
 @njit(cache=True, inline="always")
 def _select_avx(xi, yi, zi, cid, xs, ys, zs, q0, nc, h2, r2s, sel):
+    m = nc - q0
+    for q in range(0, m, LANES):
+        _distance4(r2s, q, xs, ys, zs, q0 + q, xi, yi, zi)
     k = 0
-    for c in range(q0, nc - LANES + 1, LANES):
-        k = _select4(sel, k, cid, xs, ys, zs, c, xi, yi, zi, h2, 15, LEFT_PACK)
-    c = q0 + (nc - q0) // LANES * LANES
-    if c < nc:  # the last lanes past nc keep nothing
-        k = _select4(sel, k, cid, xs, ys, zs, c, xi, yi, zi, h2, (1 << (nc - c)) - 1,
-                     LEFT_PACK)
+    for q in range(0, m - LANES + 1, LANES):
+        k = _pack4(sel, k, cid, q0 + q, r2s, q, h2, 15, LEFT_PACK)
+    q = m // LANES * LANES
+    if q < m:  # the last lanes past nc keep nothing
+        k = _pack4(sel, k, cid, q0 + q, r2s, q, h2, (1 << (m - q)) - 1, LEFT_PACK)
     return k
 
 
@@ -156,5 +190,5 @@ def select_scalar(xi, yi, zi, cid, xs, ys, zs, q0, nc, h2, r2s, sel):
 
 
 # select(xi, yi, zi, cid, xs, ys, zs, q0, nc, h2, r2s, sel): as select_scalar, four candidates
-# at a time and without r2s where the host has AVX.
+# at a time where the host has AVX.
 select = _select_avx if HAVE_AVX else select_scalar
