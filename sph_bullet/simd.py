@@ -95,7 +95,9 @@ def _vector(context, builder, ty, array, at):
 
 
 def _is_array(a, *dtypes):
-    return isinstance(a, types.Array) and a.dtype in dtypes
+    """A contiguous 1-d array of one of ``dtypes`` (the intrinsics index its data directly)."""
+    return (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
+            and a.dtype in dtypes)
 
 
 @intrinsic

@@ -64,3 +64,12 @@ def test_the_four_lane_path_is_the_one_in_use_on_an_avx_host():
     for m in range(16):  # each mask's set lanes first, in order
         kept = [t for t in range(simd.LANES) if m >> t & 1]
         assert table[m, :len(kept)].tolist() == kept
+
+
+def test_no_four_lane_path_when_numba_compiles_for_another_cpu(monkeypatch):
+    from numba.core import config
+    monkeypatch.setattr(config, "CPU_NAME", "generic")
+    assert not simd._host_has_avx()  # a portable cache gets the scalar loop
+    monkeypatch.setattr(config, "CPU_NAME", None)
+    monkeypatch.setattr(config, "CPU_FEATURES", "-avx")
+    assert not simd._host_has_avx()
