@@ -69,12 +69,21 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def cpu_features() -> dict:
+    """The host CPU's features as LLVM sees them (``{"avx2": True, ...}``); ``simd`` picks its
+    code by them."""
+    import llvmlite.binding as ll
+
+    ll.initialize_native_target()
+    return dict(ll.get_host_cpu_features())
+
+
 def describe() -> dict:
     """What the machine is (no timing): CPU model, LLVM's target name, vector features,
     logical CPUs, Numba's threads, and the Python and Numba versions."""
     import llvmlite.binding as ll
 
-    features = ll.get_host_cpu_features()
+    features = cpu_features()
     return {"cpu": _cpu_model(), "llvm_cpu": ll.get_host_cpu_name(),
             "avx2": bool(features.get("avx2", False)),
             "avx512f": bool(features.get("avx512f", False)),

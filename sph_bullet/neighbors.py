@@ -144,20 +144,10 @@ def permute(arr, order, scratch):
 @njit(cache=True, inline="always")
 def _scratch(size):
     """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection, with
-    the slack ``simd.compact`` reads and writes past the candidates."""
+    the slack ``simd.select`` reads and writes past the candidates."""
     n = size + LANES - 1
     return (np.empty(n, INDEX), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
             np.empty(n, INDEX))
-
-
-@njit(cache=True, inline="always")
-def _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel, q0=0):
-    """The candidates ``q0:nc`` within ``sqrt(h2)`` of (xi, yi, zi) into ``sel``; returns their
-    count. Two passes: distances (vectorised), then a branch-free compaction, four candidates
-    at a time where the host has AVX (``simd.select``). ``r2s`` is indexed from 0 whatever
-    ``q0`` (an offset start in it kept the half build from vectorising: 13.8 against 12.1
-    ms)."""
-    return select(xi, yi, zi, cid, cxs, cys, czs, q0, nc, h2, r2s, sel)
 
 
 @njit(cache=True, inline="always")
@@ -181,7 +171,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
     consecutive particles; while consecutive particles share a cell (the arrays are kept in
     cell order, see ``spatial_keys``), the candidates of that cell's 27 buckets are gathered
     once into contiguous scratch arrays, so the distance test per particle is a vectorisable
-    loop (``_select``).
+    loop (``simd.select``).
     """
     n = x.shape[0]
     h2 = h * h
@@ -233,7 +223,7 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
                         cys[nc] = x[j, 1]
                         czs[nc] = x[j, 2]
                         nc += 1
-            k = _select(xi, yi, zi, cid, cxs, cys, czs, nc, h2, r2s, sel)
+            k = select(xi, yi, zi, cid, cxs, cys, czs, 0, nc, h2, r2s, sel)
             _store(i, sel, k, nbr, cnt, overflow)
 
 
@@ -391,8 +381,8 @@ def build_neighbor_list_dense(x, h, box, cell_start, bounds, nbr, cnt, overflow)
                         czs[nc] = xf[3 * j + 2]
                         nc += 1
             for i in range(i0, i1):
-                k = _select(xf[3 * i], xf[3 * i + 1], xf[3 * i + 2], cid, cxs, cys, czs, nc, h2,
-                            r2s, sel)
+                k = select(xf[3 * i], xf[3 * i + 1], xf[3 * i + 2], cid, cxs, cys, czs, 0, nc, h2,
+                           r2s, sel)
                 _store(i, sel, k, nbr, cnt, overflow)
 
 
@@ -503,8 +493,8 @@ def build_half_list_dense(x, h, box, cell_start, bounds, nbr, cnt, one, incoming
                     size = 2 * total
                     cid, cxs, cys, czs, r2s, sel = _scratch(size)
             for i in range(i0, i1):
-                k = _select(xf[3 * i], xf[3 * i + 1], xf[3 * i + 2], cid, cxs, cys, czs, nc, h2,
-                            r2s, sel, i - i0 + 1)
+                k = select(xf[3 * i], xf[3 * i + 1], xf[3 * i + 2], cid, cxs, cys, czs,
+                           i - i0 + 1, nc, h2, r2s, sel)
                 if k > width:
                     overflow[0] = max(overflow[0], k)
                     k = width

@@ -34,11 +34,12 @@ entries of slack past the candidates (read or written four lanes at a time).
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import binding as llvm_binding
 from llvmlite import ir
 from numba import njit, types
-from numba.core import config
+from numba.core import cgutils, config
 from numba.extending import intrinsic
+
+from .host import cpu_features
 
 LANES = 4  # candidates packed a step; the buffers' slack is LANES - 1
 
@@ -48,9 +49,7 @@ def _host_has_avx() -> bool:
     if config.CPU_NAME not in (None, "host") or config.CPU_FEATURES:
         return False  # Numba targets another CPU than this host's
     try:
-        llvm_binding.initialize_native_target()
-        features = llvm_binding.get_host_cpu_features()
-        return bool(features.get("avx", False))
+        return bool(cpu_features().get("avx", False))
     except Exception:  # pragma: no cover - a host LLVM cannot describe
         return False
 
@@ -146,9 +145,8 @@ def _pack4(typingctx, sel, k, cid, c, r2s, q, h2, lanes, table):
         at = builder.mul(mask, ir.Constant(i64, LANES))
         control = builder.load(_vector(context, builder, V4I, (t[8], table_), at), align=4)
         ids = builder.load(_vector(context, builder, V4I, (t[2], cid_), c_), align=4)
-        name = "llvm.x86.avx.vpermilvar.ps"
-        permute = builder.module.globals.get(name) or ir.Function(
-            builder.module, ir.FunctionType(V4F, [V4F, V4I]), name)
+        permute = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(V4F, [V4F, V4I]), "llvm.x86.avx.vpermilvar.ps")
         packed = builder.call(permute, [builder.bitcast(ids, V4F), control])
         builder.store(builder.bitcast(packed, V4I),
                       _vector(context, builder, V4I, (t[0], sel_), k_), align=4)
@@ -176,7 +174,8 @@ def _select_avx(xi, yi, zi, cid, xs, ys, zs, q0, nc, h2, r2s, sel):
 def select_scalar(xi, yi, zi, cid, xs, ys, zs, q0, nc, h2, r2s, sel):
     """``sel[:k]`` <- the ``cid[q]`` (q0 <= q < nc) whose points ``(xs, ys, zs)[q]`` lie within
     ``sqrt(h2)`` of (xi, yi, zi), in order; returns k. Two scalar loops: the distances into
-    ``r2s`` (indexed from 0 whatever ``q0``; vectorised by LLVM), then a branch-free
+    ``r2s``, vectorised by LLVM (``r2s`` indexed from 0 whatever ``q0``: an offset start in it
+    kept the half build from vectorising, 13.8 against 12.1 ms), then a branch-free
     compaction (one store and one add a candidate)."""
     m = nc - q0
     for q in range(m):
