@@ -78,11 +78,13 @@ class Simulation:
     gravity    (3,) m/s^2; applied to PyBullet only when the simulation owns the client
     domain     (min, max): a particle outside counts as escaped; static parts' distance data
                cover only this box plus the kernel's reach
+    periodic   (3,) bools: the domain's axes that wrap (a particle leaving one face enters at
+               the opposite one; neighbours see across it: ``fluid.periodic``)
     """
 
     def __init__(self, params: FluidParams, blocks, client: int | None = None,
                  gravity=(0.0, 0.0, -9.81), domain=None, collider_resolution: float = 0.0,
-                 name: str = "fluid", packing: float = 1.0):
+                 name: str = "fluid", packing: float = 1.0, periodic=(False, False, False)):
         """``packing`` < 1 samples the blocks closer than the rest spacing (stress tests: an
         over-packed start), with the particle mass of the rest spacing."""
         self.params = params
@@ -116,7 +118,11 @@ class Simulation:
                                      collider_resolution or None, params.kernel,
                                      params.contact_distance * params.radius, reach=self.domain)
         self.walls = WallData(0, self.state.n)
-        self.fluid = FluidSolver(params, self.state, gravity, self.walls, self.timer)
+        self.periodic = tuple(bool(q) for q in periodic)
+        self.fluid = self._solver()
+        # escapes: not through a periodic face (the fluid wraps there)
+        self._escape_box = (np.where(self.periodic, -np.inf, lo),
+                            np.where(self.periodic, np.inf, hi))
         self.escaped = 0
         self.motions: list = []  # (body, base position, Motion, quaternion): scripted bases
         self.joint_motions: list = []  # (body, joint index, JointMotion): scripted joints
@@ -146,13 +152,18 @@ class Simulation:
         self.max_speed = 10.0 * max(params.sound, math.sqrt(2 * 9.81 * span), 10.0)
 
     # -- building -------------------------------------------------------------------------
+    def _solver(self) -> FluidSolver:
+        """The fluid solver of the current state, walls, domain and periodic axes."""
+        return FluidSolver(self.params, self.state, self.gravity, self.walls, self.timer,
+                           self.domain, self.periodic)
+
     @classmethod
     def from_scene(cls, scene: SceneConfig | str, client: int | None = None) -> "Simulation":
         if isinstance(scene, str):
             scene = load_scene(scene)
         sim = cls(scene.fluid, [(b.min, b.max, b.velocity) for b in scene.blocks], client,
                   scene.gravity, (scene.domain_min, scene.domain_max),
-                  scene.collider_resolution, scene.name)
+                  scene.collider_resolution, scene.name, periodic=scene.periodic)
         sim.scene = scene
         sim.settle = scene.settle
         from .io.checkpoint import scene_digest
@@ -199,10 +210,16 @@ class Simulation:
                               restitution=c.restitution, friction=c.friction,
                               penetration_only=c.penetration_only, kinematic=c.kinematic,
                               mode=c.mode, where=where, links=c.links)
-        if c.motion is not None and c.motion.amplitude > 0:
-            pos, q = pb.getBasePositionAndOrientation(b.id, physicsClientId=self.client)
-            self.motions.append((b, np.array(pos, float), c.motion, q))
+        if c.motion is not None and c.motion.moves:
+            self.add_motion(b, c.motion)
         return b
+
+    def add_motion(self, b: Body, motion):
+        """Script kinematic body ``b``'s base from its pose now by ``motion`` (a
+        ``config.Motion``: a sinusoid and a constant velocity; its walls' velocity is the
+        pose's rate of change)."""
+        pos, q = pb.getBasePositionAndOrientation(b.id, physicsClientId=self.client)
+        self.motions.append((b, np.array(pos, float), motion, q))
 
     def add_body_config(self, b: BodyConfig, where="body") -> Body:
         body = self.add_body(b.urdf, name=b.name or None, position=b.position,
@@ -417,8 +434,7 @@ class Simulation:
             self.n0, self.mass0 = self.state.n, s.mass * self.state.n
             self._next_id = self.state.n
             self._impulse = np.zeros_like(self.state.x)
-            self.fluid = FluidSolver(self.params, self.state, self.gravity, self.walls,
-                                     self.timer)
+            self.fluid = self._solver()
         self._resize_walls()
         return removed
 
@@ -426,9 +442,7 @@ class Simulation:
     def _script(self, t: float):
         """Scripted bases and joints to time ``t``."""
         for b, x0, m, q in self.motions:
-            ax = np.asarray(m.axis, float)
-            ax = ax / (np.linalg.norm(ax) or 1.0)
-            pos = x0 + m.amplitude * math.sin(2 * math.pi * m.frequency * t) * ax
+            pos = m.position(x0, t)
             pb.resetBasePositionAndOrientation(b.id, pos.tolist(), q,
                                                physicsClientId=self.client)
         for b, j, jm in self.joint_motions:
@@ -637,7 +651,7 @@ class Simulation:
                                 np.ascontiguousarray(p), np.ascontiguousarray(ids), s.mass,
                                 s.t, s.steps, s.dt_prev)
         warned = self.fluid.substep_warned
-        self.fluid = FluidSolver(self.params, self.state, self.gravity, self.walls, self.timer)
+        self.fluid = self._solver()
         self.fluid.substep_warned = warned
         self.fluid.a_prev[:] = a_prev
         self._impulse = np.zeros_like(self.state.x)
@@ -733,7 +747,7 @@ class Simulation:
         """Escapes counted; the first non-finite value or runaway speed stops the run with the
         step, the particle and the quantity (the caller saves ``last_good`` and flushes)."""
         s = self.state
-        lo, hi = self.domain
+        lo, hi = self._escape_box
         self.escaped, bad, v2 = scan_state(s.x, s.v, s.rho, lo, hi)
         if bad >= 0:
             name = next(k for k, arr in (("position", s.x), ("velocity", s.v), ("density", s.rho))

@@ -8,6 +8,7 @@ from sph_bullet.fluid.params import ConfigError
 from sph_bullet.fluid.density import DENSITY_KERNEL, summation_density
 from sph_bullet.fluid.forces import VISC_MODEL, force_pass, seed_forces
 from sph_bullet.fluid.kernels import KERNEL_NAMES
+from sph_bullet.fluid.periodic import OPEN
 
 S = 0.02
 
@@ -29,7 +30,7 @@ def _random_cloud(preset, seed=0):
     f.neighbors()
     s, P = f.state, f.params
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, DENSITY_KERNEL[P.kernel],
-                      P.rest_density, f.walls.d, f.phi, s.rho)
+                      P.rest_density, f.walls.d, f.phi, OPEN, s.rho)
     s.p[:] = rng.uniform(-50, 500, s.n)  # arbitrary pressures: the symmetry must not care
     return f
 
@@ -42,11 +43,11 @@ def test_pairwise_forces_conserve_momentum(preset, visc):
     a = np.zeros_like(s.x)
     if preset == "seed":
         seed_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, 1e-3, 0.0,
-                    7.0, 0.0, g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, a, f.dv)
+                    7.0, 0.0, g0, P.rest_density, f.walls.d, f.walls.n, f.dphi, OPEN, a, f.dv)
     else:
         force_pass(KERNEL_NAMES[P.kernel], VISC_MODEL[visc], False)(
             s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, 0.1, P.c0, 1e-3, 0.0,
-            7.0, g0, P.rest_density, f.walls.d, f.walls.n, f.dphi_p, a, np.empty(s.n))
+            7.0, g0, P.rest_density, f.walls.d, f.walls.n, f.dphi_p, OPEN, a, np.empty(s.n))
     total = (s.mass * a).sum(axis=0)
     scale = np.abs(s.mass * a).sum()
     assert scale > 0
@@ -69,7 +70,7 @@ def test_force_pass_is_compiled_for_the_kernel_and_viscosity_model(kernel, visc)
         a = np.zeros_like(s.x)
         force_pass(k, model, False)(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, m, h, 0.1,
                                     P.c0, nu, 0.0, 7.0, g0, P.rest_density, f.walls.d,
-                                    f.walls.n, f.dphi_p, a, np.empty(s.n))
+                                    f.walls.n, f.dphi_p, OPEN, a, np.empty(s.n))
         return a
 
     dwdr = np.vectorize(wendland_dwdr if kernel == "wendland" else cubic_dwdr)
@@ -261,9 +262,9 @@ def test_surface_tension_and_xsph_switch_off():
     a1, a2, dv = np.zeros_like(s.x), np.zeros_like(s.x), np.zeros_like(s.x)
     g = np.array([0, 0, -9.81])
     args = (s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, P.viscosity)
-    seed_forces(*args, 0.0, 7.0, 0.0, g, P.rest_density, f.walls.d, f.walls.n, f.dphi, a1, dv)
+    seed_forces(*args, 0.0, 7.0, 0.0, g, P.rest_density, f.walls.d, f.walls.n, f.dphi, OPEN, a1, dv)
     assert np.all(dv == 0.0)
-    seed_forces(*args, 0.0728, 7.0, 0.5, g, P.rest_density, f.walls.d, f.walls.n, f.dphi, a2,
+    seed_forces(*args, 0.0728, 7.0, 0.5, g, P.rest_density, f.walls.d, f.walls.n, f.dphi, OPEN, a2,
                 dv)
     assert np.any(a1 != a2) and np.any(dv != 0.0)
 
@@ -353,15 +354,15 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     gw = np.zeros(f.grid.nbr.shape)  # the pair cache in float64: the sums to round-off
     dt = 1e-3
     first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
-                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, rho, alpha, div, dvw, gw)
+                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, OPEN, rho, alpha, div, dvw, gw)
     rho_ref = np.zeros(n)
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
-                      w.ds, f.phi, rho_ref)
+                      w.ds, f.phi, OPEN, rho_ref)
     assert np.abs(rho - rho_ref).max() < 1e-9 * P.rest_density
     # divergence: with alpha = 1 and dt = 1 the divergence-mode stiffness is max(div, 0)
     ones, k_ref, k_new, k_forces = np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n)
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw, P.h, ones, ones, w.ds, w.g,
-                    w.v, f.dphi, 1.0, False, k_ref)
+                    w.v, f.dphi, 1.0, False, OPEN, k_ref)
     dfsph_stiffness_from(s.v, div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
                          k_new)
     scale = np.abs(k_ref).max()
@@ -370,7 +371,7 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     # the force pass reads the solver's pair cache (float32), which dfsph_begin fills
     f.pressure._buffers(f)
     first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
-                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, np.zeros(n), np.zeros(n),
+                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, OPEN, np.zeros(n), np.zeros(n),
                             np.zeros(n), np.zeros((n, 3)), f.pressure.gw_pair)
     f.pressure._forces(f)
     dfsph_stiffness_from(s.v, f.div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
@@ -378,17 +379,17 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     assert np.abs(k_forces - k_ref).max() < 1e-5 * scale
     # the warm start's velocity change is what applying k_warm does to v
     v1 = s.v.copy()
-    dfsph_apply(s.x, v1, f.grid.nbr, f.grid.cnt, gw, P.h, k_warm, w.ds, w.g, f.dphi, f.wall_weight, dt)
+    dfsph_apply(s.x, v1, f.grid.nbr, f.grid.cnt, gw, P.h, k_warm, w.ds, w.g, f.dphi, f.wall_weight, dt, OPEN)
     assert np.abs((v1 - s.v) - dvw).max() < 1e-9 * np.abs(dvw).max()
     # the solver's float32 pair cache costs float32 round-off only
     gw32 = np.zeros(f.grid.nbr.shape, np.float32)
     first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
-                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, rho, alpha, div, dvw, gw32)
+                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, OPEN, rho, alpha, div, dvw, gw32)
     k32, v32 = np.zeros(n), s.v.copy()
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw32, P.h, ones, ones, w.ds, w.g,
-                    w.v, f.dphi, 1.0, False, k32)
+                    w.v, f.dphi, 1.0, False, OPEN, k32)
     assert np.abs(k32 - k_ref).max() < 1e-5 * scale
-    dfsph_apply(s.x, v32, f.grid.nbr, f.grid.cnt, gw32, P.h, k_warm, w.ds, w.g, f.dphi, f.wall_weight, dt)
+    dfsph_apply(s.x, v32, f.grid.nbr, f.grid.cnt, gw32, P.h, k_warm, w.ds, w.g, f.dphi, f.wall_weight, dt, OPEN)
     assert np.abs((v32 - s.v) - dvw).max() < 1e-5 * np.abs(dvw).max()
     # alpha = 1 / D, D = (S + 2G).(S + G) + sum_j |V grad W_ij|^2, for a few particles
     from sph_bullet.fluid.kernels import accurate_dwdr, table_lookup
@@ -417,7 +418,7 @@ def test_dfsph_first_pass_is_compiled_for_the_scenes_kernel(kernel):
     assert kind == KERNEL_NAMES[kernel]
     rho_ref = np.zeros(n)
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
-                      w.ds, f.phi, rho_ref)
+                      w.ds, f.phi, OPEN, rho_ref)
 
     def density(k, half):
         rho, gw = np.zeros(n), np.zeros(f.grid.nbr.shape)
@@ -432,7 +433,7 @@ def test_dfsph_first_pass_is_compiled_for_the_scenes_kernel(kernel):
             G.build(s.x, dense=True, half=False)
         else:
             first_pass(k, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h,
-                                 P.rest_density, w.ds, w.g, f.phi, f.dphi, f.wall_weight, np.zeros(n), 1e-3,
+                                 P.rest_density, w.ds, w.g, f.phi, f.dphi, f.wall_weight, np.zeros(n), 1e-3, OPEN,
                                  *out, gw)
         return rho
 
@@ -452,19 +453,19 @@ def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):
     s.v[:] += np.random.default_rng(1).normal(0.0, 0.05, (n, 3))  # approaching pairs too
     gw = np.zeros(f.grid.nbr.shape, np.float32)
     first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
-                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n),
+                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, np.zeros(n), 1e-3, OPEN, np.zeros(n), np.zeros(n),
                             np.zeros(n), np.zeros((n, 3)), gw)
     a_ref, div_ref = np.zeros((n, 3)), np.zeros(n)
     force_pass(kind, VISC_MODEL[model], False)(
         s.x, s.v, s.rho, np.zeros(n), f.grid.nbr, f.grid.cnt, s.mass, P.h, P.alpha, P.c0,
-        P.viscosity / P.rest_density, 0.0, 0.0, f.g, P.rest_density, w.ds, w.g, f.dphi_p, a_ref,
+        P.viscosity / P.rest_density, 0.0, 0.0, f.g, P.rest_density, w.ds, w.g, f.dphi_p, OPEN, a_ref,
         div_ref)
     hs = 0.5 * P.h
     av = 2.0 * s.mass * P.alpha * P.c0 * hs if model == "artificial" else 0.0
     lam = 20.0 * P.viscosity / P.rest_density * s.mass if model == "laminar" else 0.0
     a, div = np.zeros((n, 3)), np.zeros(n)
     dfsph_forces(s.x, s.v, s.rho, f.grid.nbr, f.grid.cnt, gw, 1.0 / vol, av, lam, 0.01 * hs * hs,
-                 f.g, a, div)
+                 f.g, OPEN, a, div)
     visc_ref = a_ref - f.g
     assert np.abs(visc_ref).max() > 0.1  # the viscosity is not trivially zero here
     assert np.abs(a - a_ref).max() < 1e-5 * np.abs(visc_ref).max()
@@ -540,13 +541,13 @@ def test_dfsph_force_pass_gives_the_volume_weighted_divergence_either_way(fluid)
     sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(**fluid)
     f.pressure._buffers(f)
     first_pass(kind, False)(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density,
-                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, np.zeros(n), 1e-3, np.zeros(n), np.zeros(n),
+                            w.ds, w.g, f.phi, f.dphi, f.wall_weight, np.zeros(n), 1e-3, OPEN, np.zeros(n), np.zeros(n),
                             np.zeros(n), np.zeros((n, 3)), f.pressure.gw_pair)
     f.pressure._forces(f)
     ones, k_ref = np.ones(n), np.zeros(n)
     no_walls = np.zeros((0, n)), np.zeros((0, n, 3)), np.zeros((0, n, 3))
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, f.pressure.gw_pair, P.h, ones, ones,
-                    *no_walls, f.dphi, 1.0, False, k_ref)
+                    *no_walls, f.dphi, 1.0, False, OPEN, k_ref)
     pair_div = np.where(k_ref > 0, k_ref, np.nan)  # k = max(div, 0) with alpha = dt = 1
     both = np.isfinite(pair_div)
     assert both.sum() > n // 10

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from conftest import assert_same_states
 from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
 from sph_bullet.fluid.hashing import brute_force_neighbors
+from sph_bullet.fluid.periodic import OPEN
 from sph_bullet.fluid.neighbors import INDEX, HashGrid, NeighborOverflow
 
 S = 0.02
@@ -257,7 +258,8 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
                                      o["alpha"], o["div"], o["dv"], gw)
         else:
             D.first_pass(kind, False)(s.x, v, fn, fc, s.mass, vol, P.h, P.rest_density, w.ds,
-                                      w.g, f.phi, f.dphi, f.wall_weight, k, dt, o["rho"], o["alpha"], o["div"],
+                                      w.g, f.phi, f.dphi, f.wall_weight, k, dt, OPEN, o["rho"], o["alpha"],
+                                      o["div"],
                                       o["dv"], gw)
         rho_n = o["rho"] / P.rest_density
         o["k"] = np.zeros(n)
@@ -265,13 +267,13 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
         if half:
             o["err"] = D.dfsph_stiffness_half(s.x, v, hn, hc, ho, rows, gw, *args, acc(1), o["k"])
         else:
-            o["err"] = D.dfsph_stiffness(s.x, v, fn, fc, gw, *args, o["k"])
+            o["err"] = D.dfsph_stiffness(s.x, v, fn, fc, gw, *args, OPEN, o["k"])
         o["v"] = v.copy()
         if half:
             D.dfsph_apply_half(s.x, o["v"], hn, hc, ho, rows, gw, P.h, k, w.ds, w.g, f.dphi, f.wall_weight, dt,
                                acc(3))
         else:
-            D.dfsph_apply(s.x, o["v"], fn, fc, gw, P.h, k, w.ds, w.g, f.dphi, f.wall_weight, dt)
+            D.dfsph_apply(s.x, o["v"], fn, fc, gw, P.h, k, w.ds, w.g, f.dphi, f.wall_weight, dt, OPEN)
         av, lam, eta2 = viscosity_coefficients(VISC_MODEL["laminar"], s.mass, P.h, P.alpha,
                                                P.c0, P.viscosity / P.rest_density)
         o["a"], o["fdiv"] = np.zeros((n, 3)), np.zeros(n)
@@ -279,8 +281,8 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
             D.dfsph_forces_half(s.x, v, o["rho"], hn, hc, ho, rows, gw, 1.0 / vol, av, lam, eta2,
                                 f.g, acc(4), o["a"], o["fdiv"])
         else:
-            D.dfsph_forces(s.x, v, o["rho"], fn, fc, gw, 1.0 / vol, av, lam, eta2, f.g, o["a"],
-                           o["fdiv"])
+            D.dfsph_forces(s.x, v, o["rho"], fn, fc, gw, 1.0 / vol, av, lam, eta2, f.g, OPEN,
+                           o["a"], o["fdiv"])
         o["v"] -= v
         o["a"] -= f.g
         outs.append(o)

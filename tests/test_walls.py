@@ -305,7 +305,7 @@ def test_wall_viscosity_tables_are_the_ghost_lattice_sums():
     assert np.all(ktt <= 0.0) and ktt[-1] == 0.0  # only resists, nothing beyond the support
 
 
-def _stokes_first_problem(slip, t_end=0.04):
+def _stokes_first_problem(slip, t_end=0.04, model="laminar"):
     """A slab of viscous liquid (nu = 0.05 m^2/s, 0.3 x 0.3 x 0.15 m, 12.5 mm) sliding at 0.1
     m/s over the floor of a tank, no gravity: (the slab's x-momentum lost by ``t_end``, the floor's
     measured x-impulse, Stokes' first problem's ``2 rho U A sqrt(nu t / pi)``)."""
@@ -315,7 +315,7 @@ def _stokes_first_problem(slip, t_end=0.04):
     from sph_bullet.simulation import Simulation
     from sph_bullet.world.parts import URDF_DIR
     nu, U, L, Hb = 0.05, 0.1, 0.3, 0.15
-    P = FluidParams.from_preset("wcsph", spacing=0.0125, height=Hb, viscosity_model="laminar",
+    P = FluidParams.from_preset("wcsph", spacing=0.0125, height=Hb, viscosity_model=model,
                                 viscosity=nu * 1000.0, wall_slip=slip)
     lo = (0.35, 0.35, 0.0)
     sim = Simulation(P, [(lo, (lo[0] + L, lo[1] + L, Hb), (U, 0.0, 0.0))], gravity=(0, 0, 0),
@@ -333,15 +333,17 @@ def _stokes_first_problem(slip, t_end=0.04):
 
 
 @pytest.mark.filterwarnings("ignore:fluid.viscosity_model")
-def test_no_slip_walls_drag_a_sliding_slab_as_stokes_first_problem():
-    """``fluid.wall_slip = "no-slip"``: the walls' laminar viscosity against ghosts at
-    ``2 v_w - v_i`` (Adami et al. 2012). A slab sliding over the floor loses the momentum of
-    Stokes' first problem within 25% (measured 2026-12-22: 0.81 of it at 0.04 s, 0.80 at 10 mm:
-    it does not change with the spacing), and the floor receives that impulse within 3%
-    (measured 2.0%: the Leapfrog's half kicks at the sudden start, where the wall stress is
-    largest); with free-slip walls (the default) it loses none."""
-    lost, floor, stokes = _stokes_first_problem("no-slip")
-    assert 0.75 * stokes <= lost <= 1.05 * stokes, lost / stokes
+@pytest.mark.parametrize("model,low,high", [("laminar", 0.75, 1.05), ("morris", 0.95, 1.05)])
+def test_no_slip_walls_drag_a_sliding_slab_as_stokes_first_problem(model, low, high):
+    """``fluid.wall_slip = "no-slip"``: the walls' viscosity against ghosts at ``2 v_w - v_i``
+    (Adami et al. 2012). A slab sliding over the floor loses the momentum of Stokes' first
+    problem: with Morris's viscosity within 5% (measured 2026-12-22: 1.010 of it at 0.04 s),
+    with the laminar form within 25% (0.81, 0.80 at 10 mm: its lattice sum across a shear is
+    0.71 of the Laplacian), and the floor receives that impulse within 3% (measured 2.0-2.1%:
+    the Leapfrog's half kicks at the sudden start, where the wall stress is largest); with
+    free-slip walls (the default) it loses none."""
+    lost, floor, stokes = _stokes_first_problem("no-slip", model=model)
+    assert low * stokes <= lost <= high * stokes, lost / stokes
     assert floor == pytest.approx(lost, rel=0.03)
-    lost, floor, stokes = _stokes_first_problem("free")
+    lost, floor, stokes = _stokes_first_problem("free", model=model)
     assert abs(lost) < 1e-9 * stokes and abs(floor) < 1e-9 * stokes

@@ -30,6 +30,8 @@ in one place. Units: metres, z up. Static bodies have mass 0 (PyBullet treats th
                          about y at its lip: tilting it pours over that lip (scenes/pour.toml)
 - ``glass.urdf``         an open glass, inner 90 x 90 x 110 mm, walls 5 mm
 - ``table.urdf``         a table top 0.6 x 0.4 m, its top face at z = 0
+- ``plate.urdf``         a plate 0.5 x 0.5 m, 50 mm thick, its top face at z = 0: the walls of
+                         the periodic channels (scenes/poiseuille.toml, scenes/couette.toml)
 - ``spheric2_tank.urdf`` SPHERIC test 2 (the MARIN dam break; Kleefsman et al. 2005): a closed
                          tank, inner 3.22 x 1.0 x 1.0 m, walls 50 mm, and the box obstacle
                          0.161 x 0.403 x 0.161 m at x 0.6635-0.8245 m, centred across
@@ -244,6 +246,7 @@ def main():
         "cup.urdf": cup(),
         "glass.urdf": tank("glass", 0.09, 0.09, 0.11, t=0.005),
         "table.urdf": urdf("table", box_visual_collision((0.6, 0.4, 0.04), (0.1, 0, -0.02))),
+        "plate.urdf": urdf("plate", box_visual_collision((0.5, 0.5, 0.05), (0, 0, -0.025))),
     }
     for name, text in files.items():
         with open(os.path.join(HERE, name), "w") as f:

@@ -22,6 +22,7 @@ from __future__ import annotations
 from numba import njit, prange
 
 from .kernels import cubic, poly6, table_lookup, wendland
+from .periodic import OPEN, nearest
 
 DENS_POLY6 = 0
 DENS_CUBIC = 1
@@ -40,11 +41,10 @@ def density_w(kind, r2, h):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _w_pair(x, xi, j, h, kind):
-    """W of pair (i, j), ``xi`` particle i's position (a tuple, held in registers)."""
-    rx = xi[0] - x[j, 0]
-    ry = xi[1] - x[j, 1]
-    rz = xi[2] - x[j, 2]
+def _w_pair(x, xi, j, h, kind, per=OPEN):
+    """W of pair (i, j), ``xi`` particle i's position (a tuple, held in registers); the
+    pair's nearest image in a periodic domain (``per``: ``periodic``)."""
+    rx, ry, rz = nearest(xi[0] - x[j, 0], xi[1] - x[j, 1], xi[2] - x[j, 2], per)
     return density_w(kind, rx * rx + ry * ry + rz * rz, h)
 
 
@@ -58,13 +58,14 @@ def _wall_volume(phi, wall_d, h, i):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, rho):
-    """rho_i = m sum_j W_ij (self included) + rho0 sum_c Phi(d_ci); writes ``rho``."""
+def summation_density(x, nbr, cnt, m, h, kind, rho0, wall_d, phi, per, rho):
+    """rho_i = m sum_j W_ij (self included) + rho0 sum_c Phi(d_ci); writes ``rho``. ``per``:
+    the period (``periodic``; ``OPEN`` for none)."""
     for i in prange(x.shape[0]):
         xi = (x[i, 0], x[i, 1], x[i, 2])
         s = 0.0
         for k in range(cnt[i]):
-            s += _w_pair(x, xi, nbr[i, k], h, kind)
+            s += _w_pair(x, xi, nbr[i, k], h, kind, per)
         rho[i] = m * s + rho0 * _wall_volume(phi, wall_d, h, i)
 
 

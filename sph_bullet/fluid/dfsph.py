@@ -61,6 +61,7 @@ import numpy as np
 from numba import njit, prange
 
 from .forces import VISC_MODEL, force_pass, viscosity_coefficients
+from .periodic import OPEN, nearest
 from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, KERNEL_WENDLAND, accurate_dwdr, accurate_w,
                       pair_r, row3, table_lookup)
 
@@ -117,14 +118,13 @@ def _error_stiffness(div, rho_n, alpha, dt, density_mode):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _begin_pair(xf, vf, k_warm, xi, vi, j, ki, vol, h, kind, tiny2):
+def _begin_pair(xf, vf, k_warm, xi, vi, j, ki, vol, h, kind, tiny2, per=OPEN):
     """(W, V W'/r, V grad W (3), |V grad W|^2, divergence term, k_i + k_j) of pair (i, j);
     ``xi``, ``vi``: particle i's x and v as tuples (held in registers: the half-list passes
     store to j between pairs, which would otherwise make every pair reload them). ``xf``,
-    ``vf``: x and v flattened (FLAT_ROWS)."""
-    rx = xi[0] - xf[3 * j]
-    ry = xi[1] - xf[3 * j + 1]
-    rz = xi[2] - xf[3 * j + 2]
+    ``vf``: x and v flattened (FLAT_ROWS). ``per``: the period of a periodic domain (the
+    pair's nearest image, ``periodic``), left at ``OPEN`` by the half-list passes."""
+    rx, ry, rz = nearest(xi[0] - xf[3 * j], xi[1] - xf[3 * j + 1], xi[2] - xf[3 * j + 2], per)
     r, inv = pair_r(rx * rx + ry * ry + rz * rz, tiny2)
     gw = vol * accurate_dwdr(kind, r, h) * inv
     gx = gw * rx
@@ -136,23 +136,22 @@ def _begin_pair(xf, vf, k_warm, xi, vi, j, ki, vol, h, kind, tiny2):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _div_pair(xf, vf, gw_pair, xi, vi, i, j, k):
-    return gw_pair[i, k] * ((vi[0] - vf[3 * j]) * (xi[0] - xf[3 * j])
-                            + (vi[1] - vf[3 * j + 1]) * (xi[1] - xf[3 * j + 1])
-                            + (vi[2] - vf[3 * j + 2]) * (xi[2] - xf[3 * j + 2]))
+def _div_pair(xf, vf, gw_pair, xi, vi, i, j, k, per=OPEN):
+    rx, ry, rz = nearest(xi[0] - xf[3 * j], xi[1] - xf[3 * j + 1], xi[2] - xf[3 * j + 2], per)
+    return gw_pair[i, k] * ((vi[0] - vf[3 * j]) * rx + (vi[1] - vf[3 * j + 1]) * ry
+                            + (vi[2] - vf[3 * j + 2]) * rz)
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _apply_pair(xf, k_in, gw_pair, xi, i, j, k, ki):
+def _apply_pair(xf, k_in, gw_pair, xi, i, j, k, ki, per=OPEN):
     gw = (ki + k_in[j]) * gw_pair[i, k]
-    return gw * (xi[0] - xf[3 * j]), gw * (xi[1] - xf[3 * j + 1]), gw * (xi[2] - xf[3 * j + 2])
+    rx, ry, rz = nearest(xi[0] - xf[3 * j], xi[1] - xf[3 * j + 1], xi[2] - xf[3 * j + 2], per)
+    return gw * rx, gw * ry, gw * rz
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _force_pair(xf, vf, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol, av, lam, eta2):
-    rx = xi[0] - xf[3 * j]
-    ry = xi[1] - xf[3 * j + 1]
-    rz = xi[2] - xf[3 * j + 2]
+def _force_pair(xf, vf, rho, gw_pair, xi, vi, i, j, k, ri, inv_vol, av, lam, eta2, per=OPEN):
+    rx, ry, rz = nearest(xi[0] - xf[3 * j], xi[1] - xf[3 * j + 1], xi[2] - xf[3 * j + 2], per)
     gw = gw_pair[i, k]
     vr = ((vi[0] - vf[3 * j]) * rx + (vi[1] - vf[3 * j + 1]) * ry
           + (vi[2] - vf[3 * j + 2]) * rz)
@@ -237,7 +236,7 @@ def dfsph_stiffness_from(v, pair_div, vol, rho_n, alpha, wall_d, wall_n, wall_v,
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wall_v, dphi,
-                    dt, density_mode, k_out):
+                    dt, density_mode, per, k_out):
     """Predicted error per particle -> stiffness ``k``; returns the mean error. The pairs'
     ``V W'/r`` from the pair cache of ``dfsph_begin``.
 
@@ -253,7 +252,7 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
         vi = row3(vf, i)
         div = 0.0
         for k in range(cnt[i]):
-            div += _div_pair(xf, vf, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k)
+            div += _div_pair(xf, vf, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k, per)
         div += _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
         err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
@@ -262,7 +261,7 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, wk, dt):
+def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, wk, dt, per):
     """v_i -= dt [sum_j V (k_i + k_j) grad W_ij + wk k_i grad Phi_i] (the pairs' ``V W'/r``
     from the pair cache of ``dfsph_begin``)."""
     xf = x.reshape(-1)
@@ -273,7 +272,7 @@ def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, wk, dt):
         ay = 0.0
         az = 0.0
         for k in range(cnt[i]):
-            fx, fy, fz = _apply_pair(xf, k_in, gw_pair, xi, i, np.intp(nbr[i, k]), k, ki)
+            fx, fy, fz = _apply_pair(xf, k_in, gw_pair, xi, i, np.intp(nbr[i, k]), k, ki, per)
             ax += fx
             ay += fy
             az += fz
@@ -282,7 +281,7 @@ def dfsph_apply(x, v, nbr, cnt, gw_pair, h, k_in, wall_d, wall_n, dphi, wk, dt):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div):
+def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, per, a, div):
     """The non-pressure accelerations of the step from the pair cache of ``dfsph_begin``:
     gravity and the WCSPH force pass's artificial (``av = 2 m alpha c0 h/2``) or laminar
     (``lam = 20 nu m``) viscosity (``forces.py``; one of them zero), and into ``div`` the pairs'
@@ -305,7 +304,7 @@ def dfsph_forces(x, v, rho, nbr, cnt, gw_pair, inv_vol, av, lam, eta2, g, a, div
         dv = 0.0
         for k in range(cnt[i]):
             fx, fy, fz, d = _force_pair(xf, vf, rho, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k,
-                                        ri, inv_vol, av, lam, eta2)
+                                        ri, inv_vol, av, lam, eta2, per)
             ax += fx
             ay += fy
             az += fz
@@ -330,7 +329,7 @@ def _first_passes(KIND):
 
     @njit(parallel=True, cache=True, fastmath=True)
     def dfsph_begin(x, v, nbr, cnt, m, vol, h, rho0, wall_d, wall_n, phi, dphi, wk, k_warm, dt,
-                    rho, alpha, div, dv_warm, gw_pair):
+                    per, rho, alpha, div, dv_warm, gw_pair):
         """The step's first pass over the pairs, at x_t and v_t: density (with self and walls),
         ``alpha = 1 / D`` (module doc), the pairs' part of the divergence ``div`` (the walls' is
         added by ``dfsph_stiffness_from``) and the warm start's velocity change
@@ -358,7 +357,7 @@ def _first_passes(KIND):
             for k in range(cnt[i]):
                 wij, gw, gx, gy, gz, g2, d, kk = _begin_pair(xf, vf, k_warm, xi, vi,
                                                              np.intp(nbr[i, k]), ki, vol, h,
-                                                             kind, tiny2)
+                                                             kind, tiny2, per)
                 gw_pair[i, k] = gw
                 w += wij
                 sx += gx
@@ -698,7 +697,7 @@ class DFSPHSolver:
                              f.walls.ds, f.walls.g, f.dphi, f.wall_weight, dt, G.scatter(3))
         else:
             dfsph_apply(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.k, f.walls.ds,
-                        f.walls.g, f.dphi, f.wall_weight, dt)
+                        f.walls.g, f.dphi, f.wall_weight, dt, G.per)
         accumulate(self.k_acc, self.k)  # what was applied (the last, unapplied k is not counted)
 
     def _stiffness(self, f, dt, density_mode: bool) -> float:
@@ -710,27 +709,28 @@ class DFSPHSolver:
                                         f.dphi, dt, density_mode, G.scatter(1), self.k)
         return dfsph_stiffness(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.rho_n,
                                self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
-                               density_mode, self.k)
+                               density_mode, G.per, self.k)
 
     def _forces(self, f):
         """Non-pressure accelerations into ``state.a``; the pairs' divergence (times the
         particle volume) into ``f.div``. From the pair cache (``dfsph_forces``), or, with
-        surface tension or Kelager's viscosity, the WCSPH force pass with p = 0."""
+        surface tension or Kelager's or Morris's viscosity, the WCSPH force pass with p = 0."""
         P, s, G = self.params, f.state, f.grid
         vol = s.mass / P.rest_density
         kind, visc = KERNEL_NAMES[P.kernel], VISC_MODEL[P.viscosity_model]
-        if G.half and P.viscosity_model == "kelager":  # (half lists: no surface tension)
+        pass_visc = P.viscosity_model in ("kelager", "morris")  # their own pair terms
+        if G.half and pass_visc:  # (half lists: no surface tension)
             force_pass(kind, visc, True)(s.x, s.v, s.rho, self.zero_p, G.hnbr, G.hcnt, G.hone,
                                          G.rows, s.mass, P.h, P.alpha, P.c0,
                                          P.viscosity / P.rest_density, f.g, P.rest_density,
                                          f.walls.ds, f.walls.g, f.dphi, G.scatter(4), s.a, f.div)
             f.div *= vol
-        elif P.surface_tension > 0.0 or P.viscosity_model == "kelager":
+        elif P.surface_tension > 0.0 or pass_visc:
             force_pass(kind, visc, False)(s.x, s.v, s.rho, self.zero_p, G.nbr, G.cnt, s.mass,
                                           P.h, P.alpha, P.c0, P.viscosity / P.rest_density,
                                           P.surface_tension, P.surface_threshold, f.g,
-                                          P.rest_density, f.walls.ds, f.walls.g, f.dphi, s.a,
-                                          f.div)
+                                          P.rest_density, f.walls.ds, f.walls.g, f.dphi, G.per,
+                                          s.a, f.div)
             f.div *= vol
         else:
             av, lam, eta2 = viscosity_coefficients(visc, s.mass, P.h, P.alpha, P.c0,
@@ -740,7 +740,7 @@ class DFSPHSolver:
                                   1.0 / vol, av, lam, eta2, f.g, G.scatter(4), s.a, f.div)
             else:
                 dfsph_forces(s.x, s.v, s.rho, G.nbr, G.cnt, self.gw_pair, 1.0 / vol, av, lam,
-                             eta2, f.g, s.a, f.div)
+                             eta2, f.g, G.per, s.a, f.div)
         f.wall_hydrostatic(s.a)
         f.wall_viscosity(s.a)
 
@@ -812,9 +812,8 @@ class DFSPHSolver:
                       self.alpha, self.div, self.dv_warm, self.gw_pair)
             else:
                 begin(s.x, s.v, G.nbr, G.cnt, s.mass, vol, P.h, P.rest_density, f.walls.ds,
-                      f.walls.g, f.phi, f.dphi, f.wall_weight, warm, dt, s.rho, self.alpha,
-                      self.div,
-                      self.dv_warm, self.gw_pair)
+                      f.walls.g, f.phi, f.dphi, f.wall_weight, warm, dt, G.per, s.rho,
+                      self.alpha, self.div, self.dv_warm, self.gw_pair)
             normalised(s.rho, P.rest_density, self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,

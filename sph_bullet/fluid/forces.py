@@ -16,6 +16,15 @@ WCSPH (Monaghan 1992, 2005; Becker & Teschner 2007), symmetric so momentum is co
             for v_ij.x_ij < 0;  a_i -= sum_j m Pi_ij grad W_ij
     laminar (Morris 1997 in the form of Monaghan 2005)
             a_i += 10 nu sum_j m/rho_avg (v_ij.x_ij)/(|x_ij|^2 + 0.01 h^2) grad W_ij
+    morris (Morris, Fox & Zhu 1997, eq. 8, mu constant)
+            a_i += sum_j 2 mu m/(rho_i rho_j) (x_ij.grad W_ij)/(|x_ij|^2 + 0.01 h^2) v_ij
+
+Both laminar forms are the continuum's nu lap v for a divergence-free flow. On the particles'
+lattice at the default support (h = 2 s) they differ: for the Taylor-Green field the laminar
+(Monaghan) sum is 1.48 nu lap v, its transverse part 0.71 and its longitudinal part more, and
+the Morris sum 1.02 (lattice sums at kh -> 0, docs/validation.md "Viscous flows"). The Morris
+form is the one to use where the viscosity's value matters (drag, channel flows); it diffuses
+v_ij along v_ij, not along x_ij, so it also damps shear between particles that do not approach.
 
 Half lists (``cells.build_half_list_dense``): ``wcsph_forces_half`` evaluates each pair
 once; the pair term of j is minus that of i (every factor but ``x_ij`` and ``v_ij`` is symmetric
@@ -63,13 +72,16 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .periodic import OPEN, nearest
 from .kernels import (KERNEL_NAMES, accurate_dwdr, pair_r, poly6, poly6_grad_factor, poly6_lap,
                       row3, spiky_dwdr, table_lookup, viscosity_lap)
 
 VISC_KELAGER = 0
 VISC_ARTIFICIAL = 1
 VISC_LAMINAR = 2
-VISC_MODEL = {"kelager": VISC_KELAGER, "artificial": VISC_ARTIFICIAL, "laminar": VISC_LAMINAR}
+VISC_MORRIS = 3
+VISC_MODEL = {"kelager": VISC_KELAGER, "artificial": VISC_ARTIFICIAL, "laminar": VISC_LAMINAR,
+              "morris": VISC_MORRIS}
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -84,7 +96,7 @@ def _surface(nx, ny, nz, lap, sigma, thr):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def seed_forces(x, v, rho, p, nbr, cnt, m, h, mu, sigma, thr, eps, g, rho0,
-                wall_d, wall_n, dphi, a, dv):
+                wall_d, wall_n, dphi, per, a, dv):
     """The report's forces (Kelager forms); accelerations into ``a``, XSPH correction into ``dv``."""
     n = x.shape[0]
     n_walls = wall_d.shape[0]
@@ -111,9 +123,7 @@ def seed_forces(x, v, rho, p, nbr, cnt, m, h, mu, sigma, thr, eps, g, rho0,
         sz = 0.0
         for k in range(cnt[i]):
             j = nbr[i, k]
-            rx = xi - x[j, 0]
-            ry = yi - x[j, 1]
-            rz = zi - x[j, 2]
+            rx, ry, rz = nearest(xi - x[j, 0], yi - x[j, 1], zi - x[j, 2], per)
             r2 = rx * rx + ry * ry + rz * rz
             vj = m / rho[j]
             if do_st:
@@ -171,15 +181,23 @@ def viscosity_coefficients(visc, m, h, alpha, c0, nu):
     return av, lam, 0.01 * hs * hs
 
 
+@njit(cache=True, inline="always")
+def pair_viscosity(visc, nu, rho0, m):
+    """The coefficient of the pair viscosity of Kelager's model (``mu m``, on ``lap W_visc``)
+    or Morris's (``2 mu m``, module doc); 0 for the others."""
+    if visc == VISC_MORRIS:
+        return 2.0 * nu * rho0 * m
+    return nu * rho0 * m if visc == VISC_KELAGER else 0.0
+
+
 @njit(cache=True, fastmath=True, inline="always")
-def _wcsph_pair(xf, vf, rho, p, xi, vi, ri, j, m, h, kind, pr, av, lam, eta2, kelager, kel,
-                tiny2):
+def _wcsph_pair(xf, vf, rho, p, xi, vi, ri, j, m, h, kind, pr, av, lam, eta2, kelager, morris,
+                kel, tiny2, per=OPEN):
     """Pair (i, j)'s term of ``wcsph_forces``: (a_x, a_y, a_z, div) of i; j's is
     (-a_x, -a_y, -a_z, div). ``xi``, ``vi`` (tuples), ``ri``: particle i's x, v and rho;
-    ``xf``, ``vf``: x and v flattened (``dfsph`` FLAT_ROWS)."""
-    rx = xi[0] - xf[3 * j]
-    ry = xi[1] - xf[3 * j + 1]
-    rz = xi[2] - xf[3 * j + 2]
+    ``xf``, ``vf``: x and v flattened (``dfsph`` FLAT_ROWS); ``per`` the period (``periodic``:
+    the pair's nearest image), left at ``OPEN`` by the half-list pass."""
+    rx, ry, rz = nearest(xi[0] - xf[3 * j], xi[1] - xf[3 * j + 1], xi[2] - xf[3 * j + 2], per)
     r2 = rx * rx + ry * ry + rz * rz
     r, inv = pair_r(r2, tiny2)
     gw = accurate_dwdr(kind, r, h) * inv
@@ -198,6 +216,11 @@ def _wcsph_pair(xf, vf, rho, p, xi, vi, ri, j, m, h, kind, pr, av, lam, eta2, ke
         fx -= lv * dvx
         fy -= lv * dvy
         fz -= lv * dvz
+    if morris:  # 2 mu m / (rho_i rho_j) W'(r) r / (r^2 + eta2) v_ij (W' < 0: it damps)
+        lv = kel / (ri * rj) * gw * r2 / (r2 + eta2)
+        fx += lv * dvx
+        fy += lv * dvy
+        fz += lv * dvz
     return fx, fy, fz, gw * vr
 
 
@@ -232,7 +255,7 @@ def _force_passes(KIND, VISC):
 
     @njit(parallel=True, cache=True, fastmath=True)
     def wcsph_forces(x, v, rho, p, nbr, cnt, m, h, alpha, c0, nu, sigma, thr, g, rho0, wall_d,
-                     wall_n, dphi, a, div):
+                     wall_n, dphi, per, a, div):
         """Symmetric pressure and viscosity accelerations (and optional surface tension) into
         ``a``; into ``div`` the pair sum ``sum_j W'(r)/r (v_i - v_j).(x_i - x_j)`` the viscosity
         reads anyway (times the particle volume: DFSPH's divergence, so its solver checks
@@ -246,7 +269,8 @@ def _force_passes(KIND, VISC):
         # 0.103 with the branches, results equal to round-off)
         av, lam, eta2 = viscosity_coefficients(VISC, m, h, alpha, c0, nu)
         kelager = VISC == VISC_KELAGER
-        kel = nu * rho0 * m
+        morris = VISC == VISC_MORRIS
+        kel = pair_viscosity(VISC, nu, rho0, m)
         xf = x.reshape(-1)
         vf = v.reshape(-1)
         for i in prange(n):
@@ -265,9 +289,8 @@ def _force_passes(KIND, VISC):
             for k in range(cnt[i]):
                 j = np.intp(nbr[i, k])
                 if do_st:
-                    rx = xi[0] - xf[3 * j]
-                    ry = xi[1] - xf[3 * j + 1]
-                    rz = xi[2] - xf[3 * j + 2]
+                    rx, ry, rz = nearest(xi[0] - xf[3 * j], xi[1] - xf[3 * j + 1],
+                                         xi[2] - xf[3 * j + 2], per)
                     r2 = rx * rx + ry * ry + rz * rz
                     vj = m / rho[j]
                     gf = vj * poly6_grad_factor(r2, h)
@@ -277,7 +300,7 @@ def _force_passes(KIND, VISC):
                     cl += vj * poly6_lap(r2, h)
                 # pressure, then artificial (approaching pairs only) or laminar viscosity
                 fx, fy, fz, d = _wcsph_pair(xf, vf, rho, p, xi, vi, ri, j, m, h, kind, pr, av,
-                                            lam, eta2, kelager, kel, tiny2)
+                                            lam, eta2, kelager, morris, kel, tiny2, per)
                 ax += fx
                 ay += fy
                 az += fz
@@ -305,7 +328,8 @@ def _force_passes(KIND, VISC):
         tiny2 = (1e-9 * h) ** 2
         av, lam, eta2 = viscosity_coefficients(VISC, m, h, alpha, c0, nu)
         kelager = VISC == VISC_KELAGER
-        kel = nu * rho0 * m
+        morris = VISC == VISC_MORRIS
+        kel = pair_viscosity(VISC, nu, rho0, m)
         xf = x.reshape(-1)
         vf = v.reshape(-1)
         af = acc.reshape(-1)
@@ -323,7 +347,8 @@ def _force_passes(KIND, VISC):
                 own = cnt[i]
                 for k in range(own + one[i]):
                     fx, fy, fz, d = _wcsph_pair(xf, vf, rho, p, xi, vi, ri, np.intp(nbr[i, k]), m,
-                                                h, kind, pr, av, lam, eta2, kelager, kel, tiny2)
+                                                h, kind, pr, av, lam, eta2, kelager, morris, kel,
+                                                tiny2)
                     ax += fx
                     ay += fy
                     az += fz

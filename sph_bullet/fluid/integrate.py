@@ -16,7 +16,10 @@ Time-step bounds (Monaghan 1992; Becker & Teschner 2007), ``h`` the support radi
 
     dt <= cfl h / (c + v_max)        acoustic CFL (c: speed of sound of the EOS)
     dt <= 0.25 sqrt(h / a_max)       force bound
-    dt <= 0.125 h^2 / nu             viscous bound (nu = mu / rho0)
+    dt <= 0.125 (h/2)^2 / nu         viscous bound (nu = mu / rho0; Morris, Fox & Zhu 1997,
+                                     eq. 31, for the smoothing length h/2): at 0.125 h^2 / nu
+                                     a channel's no-slip walls (ghosts at 2 v_w - v_i) made the
+                                     flow flip sign from step to step
     dt <= f r / v_max                displacement bound: no particle moves more than a fraction
                                      f of its radius, so none can cross a wall in one step
                                      (issue 3): contacts keep centres r from walls. f = 0.5 for
@@ -118,7 +121,7 @@ def stable_dt(h: float, radius: float, sound: float, nu: float, v_max: float, a_
     if a_max > 0:
         dt = min(dt, 0.25 * math.sqrt(h / a_max))
     if nu > 0:
-        dt = min(dt, 0.125 * h * h / nu)
+        dt = min(dt, 0.125 * 0.25 * h * h / nu)
     if v_move > 0:
         dt = min(dt, displacement * radius / v_move)
     return dt

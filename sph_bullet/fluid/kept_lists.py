@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from numba import njit, prange
 
+from .periodic import OPEN, nearest
+
 
 @njit(parallel=True, cache=True, fastmath=True)
 def max_moved2(x, x_ref):
@@ -20,10 +22,8 @@ def max_moved2(x, x_ref):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _within(x, xi, j, cut2):
-    rx = xi[0] - x[j, 0]
-    ry = xi[1] - x[j, 1]
-    rz = xi[2] - x[j, 2]
+def _within(x, xi, j, cut2, per=OPEN):
+    rx, ry, rz = nearest(xi[0] - x[j, 0], xi[1] - x[j, 1], xi[2] - x[j, 2], per)
     return rx * rx + ry * ry + rz * rz < cut2
 
 
@@ -59,8 +59,9 @@ def refine_half_lists(x, cut, rows, knbr, kcnt, kone, nbr, cnt, one, incoming, d
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def refine_lists(x, cut, knbr, kcnt, nbr, cnt):
-    """``refine_half_lists`` for full lists (self included: r = 0)."""
+def refine_lists(x, cut, knbr, kcnt, per, nbr, cnt):
+    """``refine_half_lists`` for full lists (self included: r = 0), pairs at their nearest
+    image in a periodic domain (``per``: ``periodic``)."""
     cut2 = cut * cut
     for i in prange(x.shape[0]):
         xi = (x[i, 0], x[i, 1], x[i, 2])
@@ -68,5 +69,5 @@ def refine_lists(x, cut, knbr, kcnt, nbr, cnt):
         for q in range(kcnt[i]):
             j = knbr[i, q]
             nbr[i, k] = j
-            k += _within(x, xi, j, cut2)
+            k += _within(x, xi, j, cut2, per)
         cnt[i] = k

@@ -28,6 +28,9 @@ the same thread, with one accumulator array (n, components) for all (``HashGrid.
 The sums are the full lists' to round-off, in an order that depends on the thread count.
 ``HashGrid.deg`` keeps each particle's full count (the time step's free particles, the
 capacity check).
+
+A periodic domain (``HashGrid.set_period``) has full lists from a hash of cells that wrap
+across its faces (``periodic.build_periodic_lists``), whatever ``dense`` and ``half`` ask.
 """
 from __future__ import annotations
 
@@ -39,6 +42,7 @@ from .cells import (PARTICLE_CHUNK, add_one_sided, balanced_cell_chunks, build_h
 from .clearance import clearance_dense, clearance_hash
 from .hashing import INDEX, build_neighbor_list, compute_keys, counting_sort, next_prime
 from .kept_lists import refine_half_lists, refine_lists
+from .periodic import OPEN, build_periodic_lists, periodic_keys
 
 
 class NeighborOverflow(RuntimeError):
@@ -85,7 +89,22 @@ class HashGrid:
         self.cut = float(cut) if cut else self.h
         self.capacity = int(capacity)
         self.grow = grow
+        self.per = OPEN  # the period (``periodic``): open on every axis
+        self._lo = np.zeros(3)
+        self._m = np.zeros(3, np.int64)
         self.resize(n)
+
+    def set_period(self, lo, per):
+        """A periodic domain from ``lo`` (3,) with ``per`` (``periodic.period``): its lists
+        see across the periodic faces (full lists; ``periodic`` module doc)."""
+        self.per = tuple(float(q) for q in per)
+        self._lo = np.asarray(lo, np.float64).copy()
+        self._m = np.array([int(self.per[d] // self.h) if self.per[d] > 0 else 0
+                            for d in range(3)], np.int64)
+
+    @property
+    def periodic(self) -> bool:
+        return any(q > 0 for q in self.per[:3])
 
     def resize(self, n: int):
         self.n = n
@@ -170,10 +189,12 @@ class HashGrid:
                               self.hone, self._incoming, self.deg)
         else:
             knbr, kcnt = self._kept
-            refine_lists(x, self.cut, knbr, kcnt, self.nbr, self.cnt)
+            refine_lists(x, self.cut, knbr, kcnt, self.per, self.nbr, self.cnt)
 
     def _build(self, x, dense: bool = False, half: bool = False):
         self.overflow[0] = 0
+        if self.periodic:
+            dense = half = False
         self.used_dense = bool(dense and self.dense_cells >= 0)
         self.half = bool(half and self.used_dense)
         if self.half:
@@ -186,6 +207,13 @@ class HashGrid:
             m = balanced_cell_chunks(starts, PARTICLE_CHUNK, self.chunk_bounds)
             build_neighbor_list_dense(x, self.h, self.box, starts, self.chunk_bounds[: m + 1],
                                       self.nbr, self.cnt, self.overflow)
+        elif self.periodic:
+            if x.shape[0] != self.n:
+                self.resize(x.shape[0])
+            periodic_keys(x, 1.0 / self.h, self._lo, self.per, self._m, self.n_h, self.keys)
+            counting_sort(self.keys, self.cell_start, self.order)
+            build_periodic_lists(x, self.h, self.n_h, self.cell_start, self.order, self._lo,
+                                 self.per, self._m, self.nbr, self.cnt, self.overflow)
         else:
             self.sort(x)
             build_neighbor_list(x, self.h, self.n_h, self.cell_start, self.order, self.nbr,
@@ -278,8 +306,12 @@ class HashGrid:
 
     def clearance(self, x, idx, reach: float, out):
         """Distance from each particle ``idx[q]`` to its nearest other particle, capped at
-        ``reach``, into ``out`` (the structure of the last ``build`` at the same ``x``)."""
-        if self.used_dense:
+        ``reach``, into ``out`` (the structure of the last ``build`` at the same ``x``). A
+        periodic domain's hash is not searched: ``cut``, the least clearance a free particle
+        has (its step bound is then the bound particles', ``integrate.free_allowance``)."""
+        if self.periodic:
+            out[:] = self.cut
+        elif self.used_dense:
             clearance_dense(x, idx, self.h, reach, self.box,
                             self.spatial_start[: self.dense_cells + 1], out)
         else:

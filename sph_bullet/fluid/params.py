@@ -29,7 +29,7 @@ PRESETS = ("seed", "wcsph", "dfsph")
 MIN_ALPHA = 0.05
 INTEGRATORS = ("euler", "leapfrog")
 KERNELS = ("poly6", "cubic", "wendland")
-VISCOSITY_MODELS = ("kelager", "artificial", "laminar")
+VISCOSITY_MODELS = ("kelager", "artificial", "laminar", "morris")
 WALL_PRESSURES = ("hydrostatic", "mirror", "consistent")
 WALL_SLIPS = ("free", "no-slip")
 
@@ -90,7 +90,13 @@ class FluidParams:
     gas_constant       k of the linear EOS (seed), Pa m^3/kg
     sound_speed        c0 of the Tait EOS, m/s (0: 10 x sqrt(2 g H) for fluid height H)
     gamma              Tait exponent
-    viscosity          dynamic viscosity mu, Pa s (kelager and laminar models)
+    viscosity          dynamic viscosity mu, Pa s (kelager, laminar and morris models)
+    viscosity_model    "artificial" (Monaghan 1992, ``alpha``), "laminar" (Monaghan 2005's form
+                       of Morris 1997), "morris" (Morris, Fox & Zhu 1997: the physical
+                       viscosity's value on the particles' lattice, 1.02 of nu lap v against
+                       the laminar form's 1.48 for a Taylor-Green vortex; the choice for drag
+                       and channel flows: ``fluid.forces`` and docs/validation.md), "kelager"
+                       (the seed's)
     alpha              artificial viscosity coefficient (Monaghan); wcsph 0.1: with 0.02 water at
                        rest in a tank kept 0.26 J of sloshing per 9.4 kg (vrms 0.24 m/s) and
                        the dam-break front ran 0.23 ahead; 0.1 gives 0.03 J and 0.16. dfsph 0.15,
@@ -173,9 +179,10 @@ class FluidParams:
     wall_slip          "free" (default): walls exert no tangential viscous force; "no-slip": the
                        walls add the laminar viscosity of ``viscosity`` against ghosts moving at
                        2 v_wall - v_i (Adami, Hu & Adams 2012), whatever ``viscosity_model`` the
-                       fluid uses (not for seed); measured 2026-12-22, a slab sliding over a floor
-                       loses 0.80-0.81 of the momentum of Stokes' first problem with wcsph, at
-                       12.5 and 10 mm alike, and 1.13-1.22 with dfsph (its steps are 6x longer)
+                       fluid uses (not for seed; Morris's form with ``viscosity_model =
+                       "morris"``); measured 2026-12-22, a slab sliding over a floor loses 1.010
+                       of the momentum of Stokes' first problem with Morris's viscosity (wcsph
+                       and dfsph), 0.81 (wcsph) and 0.83 (dfsph) with the laminar form
     """
 
     preset: str = "wcsph"

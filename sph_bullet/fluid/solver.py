@@ -35,6 +35,7 @@ from .kept_lists import max_moved2
 from .neighbors import HashGrid
 from .reorder import gather, gather_rows, permute, permute_rows
 from .params import FluidParams
+from .periodic import period, wrap
 from .state import FluidState
 from .timers import PhaseTimer
 from .walls import WallData
@@ -57,7 +58,7 @@ class SeedSolver:
         with t("forces"):
             seed_forces(s.x, s.v, s.rho, s.p, f.grid.nbr, f.grid.cnt, s.mass, P.h, P.viscosity,
                         P.surface_tension, P.surface_threshold, P.xsph, f.g, P.rest_density,
-                        f.walls.ds, f.walls.g, f.dphi, s.a, f.dv)
+                        f.walls.ds, f.walls.g, f.dphi, f.grid.per, s.a, f.dv)
         f.integrate(dt)
 
 
@@ -84,7 +85,7 @@ class WCSPHSolver:
             else:
                 forces(s.x, s.v, s.rho, s.p, G.nbr, G.cnt, s.mass, P.h, P.alpha, P.c0,
                        P.viscosity / P.rest_density, P.surface_tension, P.surface_threshold, f.g,
-                       P.rest_density, f.walls.ds, f.walls.g, f.dphi_p, s.a, f.div)
+                       P.rest_density, f.walls.ds, f.walls.g, f.dphi_p, G.per, s.a, f.div)
             f.wall_hydrostatic(s.a)
             f.wall_viscosity(s.a)
         f.integrate(dt)
@@ -111,10 +112,14 @@ class FluidSolver:
     gravity  (3,) m/s^2
     walls    ``WallData`` for the colliders (None: no walls, the fluid is free)
     timer    per-phase ``PhaseTimer``, read after a run
+    domain   (min (3,), max (3,)) m, with ``periodic`` (3 bools): the axes on which the domain
+             wraps (``periodic`` module: positions kept in [min, max), pairs at their nearest
+             image, full neighbour lists); open on every axis by default
     """
 
     def __init__(self, params: FluidParams, state: FluidState, gravity=(0.0, 0.0, -9.81),
-                 walls: WallData | None = None, timer: PhaseTimer | None = None):
+                 walls: WallData | None = None, timer: PhaseTimer | None = None,
+                 domain=None, periodic=(False, False, False)):
         self.params = params
         self.state = state
         # the passes index the (n, 3) arrays flattened (``dfsph`` FLAT_ROWS): a state made by
@@ -132,6 +137,14 @@ class FluidSolver:
         self.grid = HashGrid(state.n, params.h + self.skin, params.capacity,
                              grow=params.max_neighbors == 0,
                              cut=params.h if self.skin > 0.0 else None)
+        self.periodic = tuple(bool(q) for q in periodic)
+        if any(self.periodic):
+            if domain is None:
+                raise ValueError("a periodic fluid needs its domain (min, max)")
+            self._lo = np.asarray(domain[0], np.float64).copy()
+            self.grid.set_period(self._lo, period(domain[0], domain[1], self.periodic,
+                                                  self.grid.h))
+            wrap(state.x, self._lo, self.grid.per)
         self._x_built = np.empty((0, 3))  # positions the kept lists were built at
         self.builds = 0  # neighbour builds, and steps that kept the lists (``neighbors``)
         self.kept = 0
@@ -160,6 +173,11 @@ class FluidSolver:
                     if self.wall_alpha > 0 or self.wall_nu > 0 else np.zeros(1))
         self.ktt = (wall_tangential_viscosity_table(params.h, params.kernel, params.spacing)
                     if self.wall_nu > 0 else np.zeros(1))
+        if self.wall_nu > 0 and params.viscosity_model == "morris":
+            # Morris's pair term over the ghosts, 2 nu (rho0/rho) sum_b V W'(r) r/(r^2 + eta2)
+            # 2 (v_i - v_w) = 4 nu (K_nn + 2 K_tt) (v_i - v_w), in the laminar form's
+            # 20 nu [K_nn u_n + K_tt u_t] (``forces._wall_visc``): both tables (K_nn + 2 K_tt)/5
+            self.knn = self.ktt = np.ascontiguousarray((self.knn + 2.0 * self.ktt) / 5.0)
         self.pressure = SOLVERS[params.preset]()(params)
         # the Leapfrog's previous acceleration is read (and so reordered) only where the
         # solver's step goes through ``integrate`` with the Leapfrog (DFSPH integrates itself):
@@ -181,7 +199,8 @@ class FluidSolver:
         # half lists (each pair once, scattered to j) where every pair pass of the solver
         # has a half-list form: wcsph and dfsph without surface tension (measured in
         # docs/performance.md)
-        self.half_supported = params.preset != "seed" and params.surface_tension == 0.0
+        self.half_supported = (params.preset != "seed" and params.surface_tension == 0.0
+                               and not any(self.periodic))
         self.half_pairs = self.half_supported  # off: full lists (the reference; tests)
         self.search = params.neighbor_search
         self.extra_arrays: list[np.ndarray] = []  # solver-owned per-particle arrays to reorder
@@ -197,6 +216,8 @@ class FluidSolver:
         self.pressure.advance(self, dt)
         self._fresh = False
         s = self.state
+        if self.grid.periodic:  # through a periodic face: in at the opposite one
+            wrap(s.x, self._lo, self.grid.per)
         s.dt_prev = dt
         s.t += dt
         s.steps += 1
@@ -305,7 +326,7 @@ class FluidSolver:
                                    P.rest_density, self.walls.ds, self.phi, G.scatter(1), s.rho)
         else:
             summation_density(s.x, G.nbr, G.cnt, s.mass, P.h, self.dens_kind, P.rest_density,
-                              self.walls.ds, self.phi, s.rho)
+                              self.walls.ds, self.phi, G.per, s.rho)
 
     def wall_hydrostatic(self, a):
         """Add the hydrostatic part of the walls' mirrored pressure to ``a`` (when on)."""

@@ -50,10 +50,23 @@ class SinkConfig:
 
 @dataclass(frozen=True)
 class Motion:
-    """Prescribed sinusoidal motion of a kinematic collider: x(t) = x0 + A sin(2 pi f t) axis."""
+    """Prescribed motion of a kinematic collider: x(t) = x0 + A sin(2 pi f t) axis + u t, a
+    sinusoid and a constant velocity ``velocity`` = u (m/s; e.g. a towed or sliding plate)."""
     axis: tuple = (1.0, 0.0, 0.0)
     amplitude: float = 0.0
     frequency: float = 0.0
+    velocity: tuple = (0.0, 0.0, 0.0)
+
+    def position(self, x0, t: float):
+        """The base position at time ``t`` from ``x0`` (3,)."""
+        ax = np.asarray(self.axis, float)
+        ax = ax / (np.linalg.norm(ax) or 1.0)
+        return (np.asarray(x0, float) + self.amplitude * math.sin(2 * math.pi * self.frequency * t)
+                * ax + t * np.asarray(self.velocity, float))
+
+    @property
+    def moves(self) -> bool:
+        return self.amplitude > 0 or any(self.velocity)
 
 
 @dataclass(frozen=True)
@@ -179,6 +192,7 @@ class SceneConfig:
     sweep: SweepConfig | None = None
     emitters: tuple = ()
     sinks: tuple = ()
+    periodic: tuple = (False, False, False)  # the domain's axes that wrap (``fluid.periodic``)
 
     @property
     def n_particles(self) -> int:
@@ -407,11 +421,17 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
     dom = data.get("domain", {})
     if not isinstance(dom, dict):
         raise R.err("domain", "must be a table with min and max")
-    R.check_keys(dom, ("min", "max"), "domain")
+    R.check_keys(dom, ("min", "max", "periodic"), "domain")
     dmin = R.vector(dom, "min", "domain")
     dmax = R.vector(dom, "max", "domain")
     if any(a >= b for a, b in zip(dmin, dmax)):
         raise R.err("domain", f"min {dmin} must be below max {dmax} on every axis")
+    periodic = dom.get("periodic", [False, False, False])
+    if not (isinstance(periodic, list) and len(periodic) == 3
+            and all(isinstance(q, bool) for q in periodic)):
+        raise R.err("domain.periodic", f"must be a list of 3 booleans (x, y, z), got "
+                                       f"{periodic!r}")
+    periodic = tuple(periodic)
 
     fl = data.get("fluid")
     if not isinstance(fl, dict):
@@ -462,11 +482,13 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
         if "motion" in c:
             m = c["motion"]
             if not isinstance(m, dict):
-                raise R.err(f"{pre}.motion", "must be a table {axis, amplitude, frequency}")
-            R.check_keys(m, ("axis", "amplitude", "frequency"), f"{pre}.motion")
+                raise R.err(f"{pre}.motion",
+                            "must be a table {axis, amplitude, frequency, velocity}")
+            R.check_keys(m, ("axis", "amplitude", "frequency", "velocity"), f"{pre}.motion")
             motion = Motion(R.vector(m, "axis", f"{pre}.motion", default=(1.0, 0.0, 0.0)),
                             R.number(m, "amplitude", f"{pre}.motion", default=0.0, lo=0.0),
-                            R.number(m, "frequency", f"{pre}.motion", default=0.0, lo=0.0))
+                            R.number(m, "frequency", f"{pre}.motion", default=0.0, lo=0.0),
+                            R.vector(m, "velocity", f"{pre}.motion", default=(0.0, 0.0, 0.0)))
         placed = _placed(R, c, pre)
         colliders.append(ColliderConfig(
             **placed,
@@ -556,7 +578,13 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
                         domain_max=dmax, fluid=fluid, blocks=tuple(blocks),
                         colliders=tuple(colliders), bodies=tuple(bodies), output=output,
                         collider_resolution=res, settle=settle, sweep=sweep,
-                        emitters=emitters, sinks=sinks)
+                        emitters=emitters, sinks=sinks, periodic=periodic)
+    reach = fluid.h * (1.0 + fluid.neighbor_skin)
+    for d in range(3):
+        if periodic[d] and dmax[d] - dmin[d] < 3.0 * reach:
+            raise R.err("domain.periodic", f"the periodic axis {'xyz'[d]} spans "
+                                           f"{dmax[d] - dmin[d]:g} m, under 3 support radii "
+                                           f"({3.0 * reach:g} m): widen the domain")
     n = scene.n_particles
     if n > MAX_PARTICLES:
         raise R.err("fluid.spacing", f"{n:,} particles exceed the limit of {MAX_PARTICLES:,} "

@@ -11,6 +11,16 @@
   J. Comput. Phys. 206:363; ``scenes/spheric2.toml``): water heights at the experiment's four
   probes against the measurements (``tests/data/spheric_test2_marin_water_heights_subsample.csv``,
   copied from the project's shared reference with its source lines), RMS per probe over 0-4 s.
+- ``poiseuille``, ``couette``: steady plane channel flows between no-slip plates, periodic along
+  the flow (``scenes/poiseuille.toml``, ``scenes/couette.toml``): the velocity profile across
+  the gap against ``u = 4 V z (W - z) / W^2`` and ``u = V z / W``
+  (``tests/data/poiseuille_couette_steady_pysph.csv``, copied from the project's shared
+  reference with its source lines), L2 error relative to the peak, at 10 and 20 layers across
+  (``--full``: 40), and the observed order of convergence.
+- ``taylor-green``: the 2D Taylor-Green vortex at Re = 100 in a slab periodic on all three
+  axes: the kinetic energy's decay rate over 0-1 s against the exact ``2 b = -16 pi^2 / Re``
+  (``tests/data/taylor_green_2d_exact_Re100.csv``), at 25 and 50 particles per period
+  (``--full``: 100); not in the default cases (its 5% aim is not met: docs/validation.md).
 - ``mass``: particle count and total mass over a run, exactly conserved.
 - ``stress``: the stability cases of ``stress.py`` (``--full`` adds the 20,000-step run).
 
@@ -21,6 +31,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import warnings
 
 import numpy as np
 
@@ -31,7 +42,8 @@ from ..world.parts import PROJECT, URDF_DIR
 DATA = os.path.join(PROJECT, "tests", "data")
 URDF = URDF_DIR
 G = 9.81
-CASES = ("hydrostatic", "dam-break", "spheric2", "mass", "stress")
+CASES = ("hydrostatic", "dam-break", "spheric2", "poiseuille", "couette", "mass", "stress")
+EXTRA_CASES = ("taylor-green",)  # by name only (``validate taylor-green``)
 TOL_DENSITY = {"seed": None, "wcsph": 0.01, "dfsph": 0.002}
 TOL_PRESSURE = {"seed": None, "wcsph": 0.02, "dfsph": 0.02}
 TOL_FRONT = {"seed": None, "wcsph": 0.2, "dfsph": 0.2}
@@ -42,6 +54,10 @@ TOL_SPHERIC2 = {"seed": None, "wcsph": 0.045, "dfsph": 0.045}
 # the probes of SPHERIC test 2 (x, y), m, in the frame of scenes/spheric2.toml (Kleefsman's
 # frame mirrored: x = 3.22 - x_K): H1, H2 and H3 on the dry side, H4 in the reservoir
 PROBES = ((0.496, 0.5), (0.992, 0.5), (1.488, 0.5), (2.638, 0.5))
+# channel flows: L2 error of the steady profile relative to its peak, at the finest resolution
+TOL_CHANNEL = 0.02
+# Taylor-Green vortex: relative error of the kinetic energy's decay rate
+TOL_TAYLOR_GREEN = 0.05
 
 
 def read_csv(name):
@@ -211,6 +227,124 @@ def spheric2(preset="dfsph", spacing=0.025, t_max=4.0, every=0.02, **fluid):
     return res
 
 
+def _orders(spacings, errors):
+    """Observed orders of convergence between successive resolutions,
+    ``log(e_1 / e_2) / log(s_1 / s_2)``."""
+    return [float(math.log(errors[k] / errors[k + 1]) / math.log(spacings[k] / spacings[k + 1]))
+            if errors[k] > 0 and errors[k + 1] > 0 else math.nan
+            for k in range(len(errors) - 1)]
+
+
+def channel_profile(case="poiseuille", layers=20, preset="wcsph"):
+    """One steady channel flow (``scenes/<case>.toml``) at ``layers`` particles across the gap
+    W: (z / W at the layers' centres, u / V there, the reference u / V, the simulation). The
+    scene is wcsph; ``preset = "dfsph"`` runs its fluid settings with dfsph's defaults and
+    ``wall_pressure = "consistent"`` (with the mirrored walls dfsph's water between the plates
+    gains energy until it runs away, at rest too: docs/validation.md, "Viscous flows")."""
+    import dataclasses
+    from ..io.config import load_scene
+    with warnings.catch_warnings():  # alpha 0 warns of still water under gravity: none here
+        warnings.simplefilter("ignore", RuntimeWarning)
+        scene = load_scene(os.path.join(PROJECT, "scenes", f"{case}.toml"))
+        W = scene.blocks[0].max[2] - scene.blocks[0].min[2]
+        P = dataclasses.replace(scene.fluid, spacing=W / layers)
+        if preset != P.preset:
+            P = FluidParams.from_preset(
+                preset, spacing=P.spacing, height=W, viscosity_model=P.viscosity_model,
+                viscosity=P.viscosity, alpha=P.alpha, wall_slip=P.wall_slip,
+                wall_pressure="consistent" if preset == "dfsph" else P.wall_pressure)
+    V = 0.01  # the scenes' peak speed, m/s
+    sim = Simulation.from_scene(dataclasses.replace(scene, fluid=P))
+    while sim.state.t < scene.duration - 1e-9:
+        sim.step(scene.duration - sim.state.t)
+    s = sim.state
+    k = np.clip(((s.x[:, 2] - scene.blocks[0].min[2]) / W * layers).astype(int), 0, layers - 1)
+    u = np.bincount(k, s.v[:, 0], layers) / np.maximum(np.bincount(k, None, layers), 1) / V
+    z = (np.arange(layers) + 0.5) / layers
+    _, ref = read_csv("poiseuille_couette_steady_pysph.csv")
+    col = 3 if case == "poiseuille" else 2
+    u_ref = np.interp(z, ref[:, 0] / ref[-1, 0], ref[:, col] / np.max(ref[:, col]))
+    return z, u, u_ref, sim
+
+
+def channel(case="poiseuille", layers=(10, 20), preset="wcsph"):
+    """Steady Poiseuille or Couette flow at each resolution of ``layers``: the L2 error of the
+    profile relative to the peak (the metric: at the finest) and the observed orders."""
+    t0 = time.perf_counter()
+    errors, profiles, n, steps, escaped = [], [], 0, 0, 0
+    for m in layers:
+        z, u, u_ref, sim = channel_profile(case, m, preset)
+        errors.append(float(np.sqrt(np.mean((u - u_ref) ** 2))))
+        profiles.append((z, u))
+        n, steps, escaped = sim.state.n, sim.state.steps, escaped + sim.escaped
+        sim.close()
+    value = errors[-1]
+    return {"case": case, "preset": preset, "metric": "steady profile L2 / peak",
+            "value": value, "tolerance": TOL_CHANNEL,
+            "errors": {str(m): e for m, e in zip(layers, errors)},
+            "order": _orders([1.0 / m for m in layers], errors), "particles": n,
+            "steps": steps, "escaped": escaped, "wall_time": time.perf_counter() - t0,
+            "passed": bool(value <= TOL_CHANNEL and escaped == 0),
+            "series": profiles, "reference": (z, u_ref)}
+
+
+def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0):
+    """The 2D Taylor-Green vortex, ``u = -U cos(2 pi x) sin(2 pi y)``, ``v = U sin(2 pi x)
+    cos(2 pi y)`` (L = 1 m, U = 1 m/s, nu = U L / Re), in a slab periodic on all three axes
+    (3 support radii thick), Morris viscosity, c0 = 10 U as PySPH's example: (t, E(t) / E(0),
+    the fitted decay rate of E, the simulation)."""
+    U, L, rho0 = 1.0, 1.0, 1000.0
+    dx = L / per_period
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        P = FluidParams.from_preset(preset, spacing=dx, height=L, viscosity_model="morris",
+                                    viscosity=U * L / Re * rho0, alpha=0.0, sound_speed=10 * U,
+                                    clamp_negative_pressure=False)
+    lz = math.ceil(3.0 * P.h * (1.0 + P.neighbor_skin) / dx) * dx
+    lo, hi = (0.0, 0.0, 0.0), (L, L, lz)
+    sim = Simulation(P, [(lo, hi)], gravity=(0.0, 0.0, 0.0), domain=(lo, hi),
+                     periodic=(True, True, True))
+    x, y = sim.state.x[:, 0], sim.state.x[:, 1]
+    k = 2.0 * math.pi / L
+    sim.state.v[:, 0] = -U * np.cos(k * x) * np.sin(k * y)
+    sim.state.v[:, 1] = U * np.sin(k * x) * np.cos(k * y)
+    e0 = float(np.mean(np.sum(sim.state.v ** 2, axis=1)))
+    T, E = [0.0], [1.0]
+    for t in np.linspace(0.1, t_end, 10):
+        while sim.state.t < t - 1e-9:
+            sim.step(t - sim.state.t)
+        T.append(sim.state.t)
+        E.append(float(np.mean(np.sum(sim.state.v ** 2, axis=1))) / e0)
+    T, E = np.array(T), np.array(E)
+    rate = float(np.polyfit(T, np.log(np.maximum(E, 1e-300)), 1)[0])
+    return T, E, rate, sim
+
+
+def taylor_green(preset="wcsph", resolutions=(25, 50), Re=100.0):
+    """The Taylor-Green vortex's kinetic-energy decay rate against the exact ``-16 pi^2 / Re``
+    at each resolution (particles per period); the metric is the finest's relative error."""
+    t0 = time.perf_counter()
+    exact = -16.0 * math.pi ** 2 / Re
+    _, ref = read_csv("taylor_green_2d_exact_Re100.csv")
+    errors, rates, series, n, steps = [], [], [], 0, 0
+    for m in resolutions:
+        T, E, rate, sim = taylor_green_decay(preset, m, Re=Re)
+        rates.append(rate)
+        errors.append(abs(rate / exact - 1.0))
+        series.append((T, E))
+        n, steps = sim.state.n, sim.state.steps
+        sim.close()
+    value = errors[-1]
+    return {"case": "taylor-green", "preset": preset,
+            "metric": "kinetic energy decay rate, relative error", "value": value,
+            "tolerance": TOL_TAYLOR_GREEN, "rates": {str(m): r for m, r in zip(resolutions, rates)},
+            "exact_rate": exact, "errors": {str(m): e for m, e in zip(resolutions, errors)},
+            "order": _orders([1.0 / m for m in resolutions], errors), "particles": n,
+            "steps": steps, "wall_time": time.perf_counter() - t0,
+            "passed": bool(value <= TOL_TAYLOR_GREEN), "series": series,
+            "reference": (ref[:, 0], ref[:, 2] / ref[0, 2])}
+
+
 def mass(preset="wcsph", duration=0.3):
     """Particle count and total mass over a collapsing column, exactly conserved."""
     sim = _tank_sim(preset, 0.025, (0.25, 0.25), 0.1, 0.25)
@@ -230,7 +364,8 @@ def mass(preset="wcsph", duration=0.3):
 def _plot(res, plot_dir):
     """The case's figure as ``plot_dir/<case>_<preset>.png`` (its path), or None for a case
     without one."""
-    if res["case"] not in ("dam-break", "hydrostatic", "spheric2"):
+    if res["case"] not in ("dam-break", "hydrostatic", "spheric2", "poiseuille", "couette",
+                           "taylor-green"):
         return None
     import matplotlib
     matplotlib.use("Agg")
@@ -250,6 +385,24 @@ def _plot(res, plot_dir):
         axes[0, 0].legend(fontsize=8)
         fig.suptitle(f"SPHERIC test 2 ({res['preset']}): mean probe RMS "
                      f"{res['value'] * 100:.2f} cm", fontsize=10)
+    elif res["case"] in ("poiseuille", "couette", "taylor-green"):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        tg = res["case"] == "taylor-green"
+        for (a, b), m in zip(res["series"], res["errors"]):
+            ax.plot(a, b, ".-", ms=4, label=f"{m} {'per period' if tg else 'layers'}: "
+                                          f"error {res['errors'][m]:.3g}")
+        a, b = res["reference"]
+        ax.plot(a, b, "k-", label="exact")
+        if tg:
+            ax.set_yscale("log")
+            ax.set_xlabel("t (s)")
+            ax.set_ylabel("E(t) / E(0)")
+        else:
+            ax.set_xlabel("z / W")
+            ax.set_ylabel("u / V")
+        ax.set_title(f"{res['case']} ({res['preset']}): {res['metric']} = {res['value']:.3g}",
+                     fontsize=9)
+        ax.legend(fontsize=8)
     else:
         fig, ax = plt.subplots(figsize=(6, 4))
         if res["case"] == "dam-break":
@@ -301,6 +454,14 @@ def run_cases(cases, plot_dir=None, full=False, presets=None, echo=True):
                 if preset == "seed":  # 10-20% compressible: not a test of it
                     continue
                 r = spheric2(preset, spacing=0.0125 if full else 0.025)
+            elif case in ("poiseuille", "couette"):
+                if preset == "seed":  # the report's method has no no-slip walls
+                    continue
+                r = channel(case, (10, 20, 40) if full else (10, 20), preset)
+            elif case == "taylor-green":
+                if preset != "wcsph":
+                    continue
+                r = taylor_green(preset, (25, 50, 100) if full else (25, 50))
             else:
                 r = mass(preset)
             if plot_dir:
