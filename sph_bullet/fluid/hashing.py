@@ -85,6 +85,17 @@ def counting_sort(keys, cell_start, order):
 
 
 @njit(cache=True, inline="always")
+def add_once(keys, nk, key):
+    """Append ``key`` to ``keys[:nk]`` unless it is there already (a bucket reached from two
+    cells whose hashes collide is gathered once); returns (the new count, whether added)."""
+    for q in range(nk):
+        if keys[q] == key:
+            return nk, False
+    keys[nk] = key
+    return nk + 1, True
+
+
+@njit(cache=True, inline="always")
 def candidate_buffers(size):
     """Candidate buffers of ``build_neighbor_list``: ids, x, y, z, r^2 and the selection, with
     the slack ``simd.select`` reads and writes past the candidates."""
@@ -144,14 +155,8 @@ def build_neighbor_list(x, h, n_h, cell_start, order, nbr, cnt, overflow):
                     for dy in range(-1, 2):
                         for dx in range(-1, 2):
                             b = cell_hash(cx + dx, cy + dy, cz + dz, n_h)
-                            dup = False
-                            for q in range(nb):
-                                if buckets[q] == b:
-                                    dup = True
-                                    break
-                            if not dup:
-                                buckets[nb] = b
-                                nb += 1
+                            nb, added = add_once(buckets, nb, b)
+                            if added:
                                 total += cell_start[b + 1] - cell_start[b]
                 if total > size:
                     size = 2 * total

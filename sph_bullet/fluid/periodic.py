@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .hashing import candidate_buffers, cell_hash, store_neighbors
+from .hashing import add_once, candidate_buffers, cell_hash, store_neighbors
 from .simd import select
 
 
@@ -139,14 +139,8 @@ def build_periodic_lists(x, h, n_h, cell_start, order, lo, per, m, nbr, cnt, ove
                             qx, sx = _step(cell[0], dx, 0, per, m)
                             b = cell_hash(qx, qy, qz, n_h)
                             key = b * 27 + (sx + 1) + 3 * (sy + 1) + 9 * (sz + 1)
-                            dup = False
-                            for q in range(nv):
-                                if visit[q] == key:
-                                    dup = True
-                                    break
-                            if not dup:
-                                visit[nv] = key
-                                nv += 1
+                            nv, added = add_once(visit, nv, key)
+                            if added:
                                 total += cell_start[b + 1] - cell_start[b]
                 if total > size:
                     size = 2 * total
