@@ -91,7 +91,8 @@ def test_a_particle_crossing_a_face_keeps_its_velocity_and_neighbours():
     """A lattice moving at 0.7 m/s through a box periodic in x: every particle crosses the
     face x = 0.4 at least once in 1.2 s, keeps its velocity (to 1e-9 m/s: the lattice has
     no relative motion) and its 27 neighbours (the full count at h = 2 s), stays in the
-    domain, and none counts as escaped."""
+    domain, and none counts as escaped. The kept lists (wcsph's skin) hold across the face:
+    a wrapped particle has moved its step, not the period, so most steps keep the lists."""
     P = _params("wcsph", 0.05, viscosity_model="morris", viscosity=1.0, alpha=0.0)
     lo, hi = (0.0, 0.0, 0.0), (0.4, 0.4, 0.35)
     sim = Simulation(P, [(lo, hi, (0.7, 0.0, 0.0))], gravity=(0.0, 0.0, 0.0), domain=(lo, hi),
@@ -102,6 +103,7 @@ def test_a_particle_crossing_a_face_keeps_its_velocity_and_neighbours():
     assert np.abs(s.v - [0.7, 0.0, 0.0]).max() < 1e-9
     assert np.all(s.x >= lo) and np.all(s.x < hi)
     assert sim.escaped == 0 and s.n == len(x0)
+    assert sim.fluid.kept > 5 * sim.fluid.builds, (sim.fluid.kept, sim.fluid.builds)
     moved = s.x[np.argsort(s.ids)] - x0
     assert np.allclose(np.mod(moved[:, 0] - 0.7 * s.t + 0.2, 0.4) - 0.2, 0.0, atol=1e-9)
     sim.fluid.neighbors(rebuild=True)

@@ -9,14 +9,14 @@ from .periodic import OPEN, nearest
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def max_moved2(x, x_ref):
+def max_moved2(x, x_ref, per=OPEN):
     """The largest squared displacement ``|x_i - x_ref_i|^2`` (the Verlet skin's test; a
-    prange max reduction, as ``integrate.max_norms``)."""
+    prange max reduction, as ``integrate.max_norms``), the nearest image's in a periodic
+    domain (``per``: a particle wrapped through a face has moved its step, not the period)."""
     best = 0.0
     for i in prange(x.shape[0]):
-        dx = x[i, 0] - x_ref[i, 0]
-        dy = x[i, 1] - x_ref[i, 1]
-        dz = x[i, 2] - x_ref[i, 2]
+        dx, dy, dz = nearest(x[i, 0] - x_ref[i, 0], x[i, 1] - x_ref[i, 1],
+                             x[i, 2] - x_ref[i, 2], per)
         best = max(best, dx * dx + dy * dy + dz * dz)
     return best
 

@@ -251,7 +251,7 @@ class FluidSolver:
         s = self.state
         if self.skin <= 0.0 or self._x_built.shape != s.x.shape or self.grid.n != s.n:
             return False
-        return max_moved2(s.x, self._x_built) <= (0.5 * self.skin) ** 2
+        return max_moved2(s.x, self._x_built, self.grid.per) <= (0.5 * self.skin) ** 2
 
     def kept_lists_at(self):
         """The positions the kept lists were built at (a checkpoint saves them), or None
