@@ -212,3 +212,14 @@ def test_taylor_green_decay_rate_within_5_percent():
     Re = 100. Not met (measured 2026-12-22: +200% at 50 per period); strict, so a fix shows."""
     from sph_bullet.tools.validate import taylor_green
     assert taylor_green("wcsph", (50,))["value"] <= 0.05
+
+
+def test_a_scene_without_gravity_does_not_warn_of_still_water():
+    """alpha 0 warns of water at rest under gravity boiling (``FluidParams``); a scene without
+    gravity (the Couette channel) has none, so its load is silent."""
+    import os
+    from sph_bullet.world.parts import PROJECT
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = load_scene(os.path.join(PROJECT, "scenes", "couette.toml"))
+    assert scene.fluid.alpha == 0.0 and scene.gravity == (0.0, 0.0, 0.0)

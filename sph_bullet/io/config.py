@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -469,8 +470,12 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
     # fastest expected flow: the fall from the top of the fluid plus the initial speed
     height_eq = height + speed0 * speed0 / (2 * g) if g > 0 else height
     try:
-        fluid = FluidParams.from_preset(preset, height=max(height_eq, 1e-3), gravity=g or 9.81,
-                                        **fl)
+        with warnings.catch_warnings():
+            if g == 0:  # its warnings on alpha are of still water under gravity: none here
+                warnings.filterwarnings("ignore", message="fluid.(alpha|viscosity_model)",
+                                        category=RuntimeWarning)
+            fluid = FluidParams.from_preset(preset, height=max(height_eq, 1e-3),
+                                            gravity=g or 9.81, **fl)
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
     except TypeError as e:
