@@ -35,15 +35,16 @@ OPEN = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # ``per`` of an open domain
 
 def period(lo, hi, periodic, h: float):
     """``per`` (module doc) for the domain [lo, hi) periodic on the axes ``periodic`` (3
-    bools); raises ValueError naming the axis whose period is under 3 h or not finite."""
+    bools); raises ValueError naming the axis whose period is under 3 h or not finite (the
+    scene reader reports it as ``domain.periodic``)."""
     per = [0.0] * 6
     for d in range(3):
         if not periodic[d]:
             continue
         L = float(hi[d]) - float(lo[d])
         if not (math.isfinite(L) and L >= 3.0 * h):
-            raise ValueError(f"the periodic axis {'xyz'[d]} spans {L:g} m: it needs a finite "
-                             f"domain at least 3 support radii long ({3.0 * h:g} m)")
+            raise ValueError(f"the periodic axis {'xyz'[d]} spans {L:g} m, under 3 support "
+                             f"radii ({3.0 * h:g} m) or not finite: widen the domain")
         per[d] = L
         per[3 + d] = 1.0 / L
     return tuple(per)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..fluid.params import ConfigError, FluidParams, suggest
+from ..fluid.periodic import period
 from ..fluid.state import block_counts
 
 MAX_PARTICLES = 20_000_000  # about 1 KiB each: 20 GiB, the machine's memory
@@ -584,12 +585,10 @@ def scene_from_dict(data: dict, path: str, duration=None, out=None) -> SceneConf
                         colliders=tuple(colliders), bodies=tuple(bodies), output=output,
                         collider_resolution=res, settle=settle, sweep=sweep,
                         emitters=emitters, sinks=sinks, periodic=periodic)
-    reach = fluid.h * (1.0 + fluid.neighbor_skin)
-    for d in range(3):
-        if periodic[d] and dmax[d] - dmin[d] < 3.0 * reach:
-            raise R.err("domain.periodic", f"the periodic axis {'xyz'[d]} spans "
-                                           f"{dmax[d] - dmin[d]:g} m, under 3 support radii "
-                                           f"({3.0 * reach:g} m): widen the domain")
+    try:  # the lists' reach, as the solver's grid (``FluidSolver``)
+        period(dmin, dmax, periodic, fluid.h * (1.0 + fluid.neighbor_skin))
+    except ValueError as e:
+        raise R.err("domain.periodic", str(e)) from None
     n = scene.n_particles
     if n > MAX_PARTICLES:
         raise R.err("fluid.spacing", f"{n:,} particles exceed the limit of {MAX_PARTICLES:,} "
