@@ -150,6 +150,7 @@ def _solver(preset, half, walls=False, **kw):
 @pytest.mark.parametrize("preset,kw", [
     ("wcsph", {}), ("wcsph", {"viscosity_model": "laminar", "viscosity": 0.05}),
     ("wcsph", {"viscosity_model": "kelager", "viscosity": 0.05}),
+    ("wcsph", {"density": "continuity", "viscosity_model": "morris", "viscosity": 0.05}),
     ("dfsph", {}), ("dfsph", {"viscosity_model": "kelager", "viscosity": 0.05})])
 def test_runs_on_half_lists_equal_runs_on_full_lists(preset, kw):
     """Thirty adaptive steps of a falling, sheared block: positions and velocities agree to
@@ -207,11 +208,12 @@ def _tank(preset, half, **fluid):
     return sim
 
 
-@pytest.mark.parametrize("preset", ["wcsph", "dfsph"])
-def test_tank_runs_with_walls_on_half_lists_equal_full_lists(preset):
-    """Ten steps of water settling in a tank (walls in every pass: density, pressure mirroring,
-    DFSPH's wall gradient): the same states to round-off."""
-    sims = [_tank(preset, half) for half in (False, True)]
+@pytest.mark.parametrize("preset,fluid", [("wcsph", {}), ("dfsph", {}),
+                                          ("wcsph", {"density": "continuity"})])
+def test_tank_runs_with_walls_on_half_lists_equal_full_lists(preset, fluid):
+    """Ten steps of water settling in a tank (walls in every pass: density or its rate,
+    pressure mirroring, DFSPH's wall gradient): the same states to round-off."""
+    sims = [_tank(preset, half, **fluid) for half in (False, True)]
     for sim in sims:
         for _ in range(10):
             sim.step()

@@ -27,11 +27,15 @@ PRESETS = ("seed", "wcsph", "dfsph")
 # the smallest artificial viscosity that keeps water at rest at rest (FluidParams.alpha): below it
 # FluidParams warns
 MIN_ALPHA = 0.05
+# the walls' artificial viscosity where the fluid has none and its density is the continuity's
+# (FluidParams.wall_alpha)
+CONTINUITY_WALL_ALPHA = 0.5
 INTEGRATORS = ("euler", "leapfrog")
 KERNELS = ("poly6", "cubic", "wendland")
 VISCOSITY_MODELS = ("kelager", "artificial", "laminar", "morris")
 WALL_PRESSURES = ("hydrostatic", "mirror", "consistent")
 WALL_SLIPS = ("free", "no-slip")
+DENSITIES = ("summation", "continuity")
 
 
 class ConfigError(ValueError):
@@ -51,7 +55,9 @@ _COMMON_DEFAULTS = dict(
     dt_max=0.0, max_neighbors=0, neighbor_skin=0.0, neighbor_search="cells",
     density_tolerance=0.001, divergence_tolerance=0.001, max_iterations=100,
     min_density_iterations=2, warm_start=False,
-    clamp_negative_pressure=True, wall_pressure="hydrostatic", wall_slip="free", contact_distance=1.0, height=1.0,
+    clamp_negative_pressure=True, density="summation", density_diffusion=0.1,
+    wall_alpha=None,
+    wall_pressure="hydrostatic", wall_slip="free", contact_distance=1.0, height=1.0,
     gravity=9.81,
 )
 
@@ -176,6 +182,24 @@ class FluidParams:
                        at a wall sits compressed: bottom pressure read from the particles +21%,
                        a held box's force -12% (docs/method.md, "Walls"). The seed preset always
                        mirrors (the report's method)
+    density            "summation" (default): rho from the particles' positions, summed every
+                       step (``fluid/density.py``); "continuity" (wcsph only): rho is a state
+                       advanced by the continuity equation with density diffusion and the walls'
+                       rate (``fluid/continuity.py``; Monaghan 1992, Molteni & Colagrossi 2009,
+                       Fourtakas et al. 2019): the choice for physical viscosity (``alpha = 0``,
+                       laminar or Morris). Measured 2026-12-22, the 0.4 m tank of issue 33 (20
+                       mm, 6,000 particles, settle 0.5 s, alpha 0, laminar): rms 21 mm/s after
+                       2 s and none escaped, against 3.9 m/s and 1,485 escaped with the summation
+                       (docs/method.md, "Walls"); bottom pressure +0.17%, a held box's force +0.3%
+    density_diffusion  delta of the continuity's density diffusion, in [0, 1] (0.1, as
+                       DualSPHysics and Antuono et al. 2010; it joins the viscous step bound)
+    wall_alpha         the walls' artificial viscosity (Monaghan's, normal part, approaching
+                       particles only, against the wall's velocity: ``forces._wall_visc``);
+                       derived: ``alpha`` under the artificial model, else 0, and at least 0.5
+                       with the continuity density (``CONTINUITY_WALL_ALPHA``), which the
+                       mirrored walls' pumping needs: the same tank with alpha 0 reached 69 mm/s
+                       after 3 s with none at the walls, 27 with 0.1, 21 with 0.5. It acts along
+                       the wall's normal only: no drag along a body's surface
     wall_slip          "free" (default): walls exert no tangential viscous force; "no-slip": the
                        walls add the laminar viscosity of ``viscosity`` against ghosts moving at
                        2 v_wall - v_i (Adami, Hu & Adams 2012), whatever ``viscosity_model`` the
@@ -212,6 +236,9 @@ class FluidParams:
     min_density_iterations: int = None
     warm_start: bool = None
     clamp_negative_pressure: bool = None
+    density: str = None
+    density_diffusion: float = None
+    wall_alpha: float = None
     wall_pressure: str = None
     wall_slip: str = None
     contact_distance: float = None
@@ -263,6 +290,21 @@ class FluidParams:
         if self.neighbor_search not in ("hash", "cells"):
             bad("neighbor_search", f"must be 'hash' or 'cells', got {self.neighbor_search!r}")
         one_of("wall_slip", WALL_SLIPS)
+        one_of("density", DENSITIES)
+        if self.density == "continuity" and self.preset != "wcsph":
+            bad("density", f"'continuity' is for the wcsph preset (dfsph and seed sum the "
+                f"density from the positions), got preset {self.preset!r}")
+        if self.wall_alpha is None:  # derived: the fluid's own, or the continuity's walls'
+            own = self.alpha if self.viscosity_model == "artificial" else 0.0
+            object.__setattr__(self, "wall_alpha", float(
+                max(own, CONTINUITY_WALL_ALPHA) if self.density == "continuity" else own))
+        v = self.wall_alpha
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and 0.0 <= v <= 10.0):
+            bad("wall_alpha", f"must lie in [0, 10], got {v!r}")
+        v = self.density_diffusion
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0):
+            bad("density_diffusion", f"must lie in [0, 1], got {v!r}")
         one_of("wall_pressure", WALL_PRESSURES)
         if not (isinstance(self.contact_distance, (int, float))
                 and not isinstance(self.contact_distance, bool)
@@ -308,8 +350,13 @@ class FluidParams:
         c0 = self.sound_speed or 10.0 * v_fall
         stiffness = (self.gas_constant if self.preset == "seed"
                      else self.rest_density * c0 * c0 / self.gamma)
-        # wcsph's consistent walls do no net work: its water at rest stays without it
-        quiet = self.preset == "wcsph" and self.wall_pressure == "consistent"
+        # wcsph's consistent walls do no net work, and the continuity's density diffusion with
+        # the walls' own artificial viscosity damps what the mirrored walls pump: water at
+        # rest stays at rest without the fluid's artificial viscosity
+        quiet = self.preset == "wcsph" and (
+            self.wall_pressure == "consistent"
+            or (self.density == "continuity" and self.density_diffusion > 0.0
+                and self.wall_alpha >= MIN_ALPHA))
         if self.preset != "seed" and not quiet and not (self.viscosity_model == "artificial"
                                                         and self.alpha >= MIN_ALPHA):
             key, what = (("alpha", f"alpha = {self.alpha:g}")
@@ -320,7 +367,9 @@ class FluidParams:
             warnings.warn(f"fluid.{key}: with {what}, {self.preset} water at rest "
                           f"under gravity does not stay at rest (its pressure noise grows: rms "
                           f"speed {grows} after 0.6 s in a tank at alpha 0); keep the artificial "
-                          f"model with alpha >= {MIN_ALPHA} (FluidParams.alpha)", RuntimeWarning,
+                          f"model with alpha >= {MIN_ALPHA} (FluidParams.alpha)"
+                          + (", or set density = 'continuity'" if self.preset == "wcsph" else ""),
+                          RuntimeWarning,
                           stacklevel=3)
         reach = (1.0 + self.neighbor_skin) * h
         capacity = self.max_neighbors or int(2.0 * 4.0 / 3.0 * math.pi * (reach / self.spacing) ** 3) + 8

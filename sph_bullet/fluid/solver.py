@@ -24,6 +24,7 @@ import warnings
 
 import numpy as np
 
+from .continuity import continuity_rate, continuity_rate_half, density_step
 from .density import (DENSITY_KERNEL, compression, linear_eos, summation_density,
                       summation_density_half, tait_eos)
 from .forces import VISC_MODEL, force_pass, seed_forces, wall_hydrostatic, wall_viscosity
@@ -73,7 +74,8 @@ class WCSPHSolver:
     def advance(self, f: "FluidSolver", dt: float):
         P, s, t, G = f.params, f.state, f.timer, f.grid
         with t("density"):
-            f.density()
+            if P.density != "continuity":  # else rho is the state (advanced below)
+                f.density()
         with t("pressure"):
             tait_eos(s.rho, P.rest_density, P.stiffness, P.gamma, P.clamp_negative_pressure, s.p)
         with t("forces"):
@@ -89,6 +91,13 @@ class WCSPHSolver:
             f.wall_hydrostatic(s.a)
             f.wall_viscosity(s.a)
         f.integrate(dt)
+        if P.density == "continuity":
+            # the rate at the new positions and velocities: rho^{n+1} = rho^n + dt D(x^{n+1},
+            # v^{n+1}), the symplectic Euler of the pair (v, rho); the rate at the step's start
+            # (forward Euler) amplified the lattice's acoustic modes (omega dt ~ 1 there)
+            with t("density"):
+                f.density_rate()
+                density_step(s.rho, f.drho, dt)
 
 
 def _dfsph():
@@ -165,8 +174,7 @@ class FluidSolver:
         # the walls' viscosity (ghost lattice at the wall's velocity): artificial (normal part)
         # and, with no-slip walls, laminar (both parts: K_tt); 1-element arrays switch it off
         fluid = params.preset != "seed"
-        self.wall_alpha = (params.alpha if fluid and params.viscosity_model == "artificial"
-                           else 0.0)
+        self.wall_alpha = params.wall_alpha if fluid else 0.0
         self.wall_nu = (params.viscosity / params.rest_density
                         if fluid and params.wall_slip == "no-slip" else 0.0)
         self.knn = (wall_viscosity_table(params.h, params.kernel, params.spacing)
@@ -186,6 +194,7 @@ class FluidSolver:
                              and getattr(self.pressure, "integrates", True))
         self.dv = np.zeros_like(state.x)
         self.div = np.zeros(state.n)  # the force pass's pair divergence sum (wcsph_forces)
+        self.drho = np.zeros(state.n)  # the density's rate (``fluid.density = "continuity"``)
         self.v_walls = np.zeros_like(state.x)  # velocities the walls' viscosity read this step
         # whether to keep them: only a wall reaction reads them (``Simulation`` sets it for
         # the steps it measures one in; a (n, 3) copy, 0.1-0.2 ms of the peer's step)
@@ -328,6 +337,20 @@ class FluidSolver:
             summation_density(s.x, G.nbr, G.cnt, s.mass, P.h, self.dens_kind, P.rest_density,
                               self.walls.ds, self.phi, G.per, s.rho)
 
+    def density_rate(self):
+        """The continuity equation's density rate (``continuity``) into ``drho``, over the
+        lists built."""
+        P, s, G, W = self.params, self.state, self.grid, self.walls
+        if self.drho.shape[0] != s.n:
+            self.drho = np.zeros(s.n)
+        args = (P.h, KERNEL_NAMES[P.kernel], P.density_diffusion, P.c0, self.g, P.rest_density,
+                W.ds, W.g, W.v, self.dphi)
+        if G.half:
+            continuity_rate_half(s.x, s.v, s.rho, G.hnbr, G.hcnt, G.hone, G.rows, s.mass, *args,
+                                 G.scatter(1), self.drho)
+        else:
+            continuity_rate(s.x, s.v, s.rho, G.nbr, G.cnt, s.mass, *args, G.per, self.drho)
+
     def wall_hydrostatic(self, a):
         """Add the hydrostatic part of the walls' mirrored pressure to ``a`` (when on)."""
         if self.walls.count and self.mnn.shape[0] > 1:
@@ -370,7 +393,12 @@ class FluidSolver:
         v_max, a_max = max_norms(s.v, s.a)
         v_bound, v_free = split_speeds(s.v, self.grid.deg, self.walls.d, P.h)
         move = self.pressure.max_displacement
-        dt = stable_dt(P.h, P.radius, self.pressure.sound, P.viscosity / P.rest_density,
+        # the density diffusion (``continuity``) is a diffusion of coefficient delta (h/2) c0:
+        # the viscous bound holds it too (delta = 1 at the acoustic step ran away in 0.04 s)
+        nu = P.viscosity / P.rest_density
+        if P.density == "continuity":
+            nu = max(nu, P.density_diffusion * 0.5 * P.h * P.c0)
+        dt = stable_dt(P.h, P.radius, self.pressure.sound, nu,
                        v_max, a_max if s.steps else float(np.linalg.norm(self.g)), P.cfl,
                        move, v_bound)
         if v_free * dt > move * P.radius:

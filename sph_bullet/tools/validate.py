@@ -288,18 +288,20 @@ def channel(case="poiseuille", layers=(10, 20), preset="wcsph"):
             "series": profiles, "reference": (z, u_ref)}
 
 
-def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0):
+def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0, **fluid):
     """The 2D Taylor-Green vortex, ``u = -U cos(2 pi x) sin(2 pi y)``, ``v = U sin(2 pi x)
     cos(2 pi y)`` (L = 1 m, U = 1 m/s, nu = U L / Re), in a slab periodic on all three axes
     (3 support radii thick), Morris viscosity, c0 = 10 U as PySPH's example: (t, E(t) / E(0),
-    the fitted decay rate of E, the simulation)."""
+    the fitted decay rate of E, the simulation). ``fluid``: other keys; with the continuity
+    density the density starts as the Tait density of the vortex's pressure,
+    ``p = -rho0 U^2 / 4 (cos(4 pi x) + cos(4 pi y))``."""
     U, L, rho0 = 1.0, 1.0, 1000.0
     dx = L / per_period
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         P = FluidParams.from_preset(preset, spacing=dx, height=L, viscosity_model="morris",
                                     viscosity=U * L / Re * rho0, alpha=0.0, sound_speed=10 * U,
-                                    clamp_negative_pressure=False)
+                                    clamp_negative_pressure=False, **fluid)
     lz = math.ceil(3.0 * P.h * (1.0 + P.neighbor_skin) / dx) * dx
     lo, hi = (0.0, 0.0, 0.0), (L, L, lz)
     sim = Simulation(P, [(lo, hi)], gravity=(0.0, 0.0, 0.0), domain=(lo, hi),
@@ -308,6 +310,9 @@ def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0):
     k = 2.0 * math.pi / L
     sim.state.v[:, 0] = -U * np.cos(k * x) * np.sin(k * y)
     sim.state.v[:, 1] = U * np.sin(k * x) * np.cos(k * y)
+    if P.density == "continuity":
+        p = -rho0 * U * U / 4.0 * (np.cos(2.0 * k * x) + np.cos(2.0 * k * y))
+        sim.state.rho[:] = rho0 * (1.0 + p / P.stiffness) ** (1.0 / P.gamma)
     e0 = float(np.mean(np.sum(sim.state.v ** 2, axis=1)))
     T, E = [0.0], [1.0]
     for t in np.linspace(0.1, t_end, 10):

@@ -1,0 +1,206 @@
+"""Density by the continuity equation with density diffusion (``fluid.density = "continuity"``,
+``fluid/continuity.py``): its rate against the time derivative of the summation density, the
+diffusion's conservation and its hydrostatic correction, the walls' term, and water at rest
+with physical viscosity only (issue 33.1).
+
+Tolerances: the rate of a smooth motion equals the central difference of the summation density
+to 1e-6 of its largest value (the difference's own error is O(eps^2), eps = 1e-6 s); the
+diffusion conserves sum_i V_i D rho_i to 1e-12 of sum_i V_i |D rho_i| (exact in exact
+arithmetic); still water: the issue's 30 mm/s rms after 2 s and none escaped; bottom pressure
+within the issue's 1%, a held box's force within its 3% of rho0 g V.
+"""
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from sph_bullet import FluidParams, FluidSolver, FluidState, sample_block
+from sph_bullet.fluid.continuity import continuity_rate
+from sph_bullet.fluid.density import summation_density
+from sph_bullet.fluid.kernels import KERNEL_NAMES, table_lookup
+from sph_bullet.fluid.params import ConfigError
+from sph_bullet.fluid.periodic import OPEN
+from sph_bullet.fluid.walls import WallData
+
+S = 0.02
+URDF = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "urdf")
+
+
+def _block(n_walls=0, **kw):
+    """A jittered 0.2 m block of wcsph water with full lists (no walls unless ``n_walls``)."""
+    P = FluidParams.from_preset("wcsph", spacing=S, height=0.2, density="continuity", **kw)
+    x = sample_block([0, 0, 0], [0.2, 0.2, 0.2], S)
+    x = x + 0.15 * S * np.random.default_rng(4).uniform(-1, 1, x.shape)
+    st = FluidState.from_positions(x, P.rest_density * S**3, P.rest_density)
+    f = FluidSolver(P, st, walls=WallData(n_walls, st.n) if n_walls else None)
+    f.half_pairs = False
+    f.neighbors()
+    return f
+
+
+def _rate(f, delta, g=(0.0, 0.0, 0.0)):
+    P, s, G, W = f.params, f.state, f.grid, f.walls
+    out = np.zeros(s.n)
+    continuity_rate(s.x, s.v, s.rho, G.nbr, G.cnt, s.mass, P.h, KERNEL_NAMES[P.kernel], delta,
+                    P.c0, np.asarray(g, np.float64), P.rest_density, W.ds, W.g, W.v, f.dphi,
+                    OPEN, out)
+    return out
+
+
+def _summation(f, x):
+    P, s, G = f.params, f.state, f.grid
+    rho = np.zeros(s.n)
+    summation_density(x, G.nbr, G.cnt, s.mass, P.h, f.dens_kind, P.rest_density, f.walls.ds,
+                      f.phi, OPEN, rho)
+    return rho
+
+
+def test_the_rate_is_the_time_derivative_of_the_summation_density():
+    """Without diffusion, for a smooth motion (a linear field plus a swirl), the continuity
+    rate at each particle equals d/dt of its summation density (central difference over the
+    same pairs): the two densities agree while the particles move as a continuum."""
+    f = _block()
+    s = f.state
+    rng = np.random.default_rng(1)
+    A = rng.normal(0.0, 1.0, (3, 3))
+    s.v[:] = s.x @ A.T + 0.3 * np.sin(7.0 * s.x[:, [1, 2, 0]])
+    eps = 1e-6
+    fd = (_summation(f, s.x + eps * s.v) - _summation(f, s.x - eps * s.v)) / (2 * eps)
+    rate = _rate(f, 0.0)
+    assert np.abs(fd).max() > 100.0  # the motion compresses and expands (kg/m^3/s)
+    assert np.abs(rate - fd).max() < 1e-6 * np.abs(fd).max()
+
+
+def test_the_diffusion_conserves_mass_and_keeps_the_hydrostatic_stratification():
+    """At rest, the diffusion of a density bump: sum_i (m/rho_i) D rho_i = 0 to round-off (the
+    pair terms are antisymmetric once weighed by the volumes), the bump's peak decays and its
+    flank gains. A hydrostatically stratified density (the linearised Tait profile of gravity)
+    does not diffuse (Fourtakas et al. 2019): the interior's rate is 0 to round-off, where the
+    uncorrected diffusion (gravity left out of the correction) moves it."""
+    f = _block()
+    s, P = f.state, f.params
+    c = np.array([0.1, 0.1, 0.1])
+    s.rho[:] = P.rest_density * (1.0 + 0.01 * np.exp(-np.sum((s.x - c) ** 2, 1) / 0.03 ** 2))
+    rate = _rate(f, 0.1)
+    vol = s.mass / s.rho
+    assert abs(np.sum(vol * rate)) < 1e-12 * np.sum(vol * np.abs(rate))
+    peak = np.argmin(np.sum((s.x - c) ** 2, 1))
+    flank = np.argmin(np.abs(np.linalg.norm(s.x - c, axis=1) - 0.045))
+    assert rate[peak] < 0.0 < rate[flank]
+    g = np.array([0.0, 0.0, -9.81])
+    s.rho[:] = P.rest_density * (1.0 + P.rest_density * 9.81 * (0.2 - s.x[:, 2])
+                                 / (P.rest_density * P.c0 ** 2))
+    inner = np.all((s.x > 2.5 * S) & (s.x < 0.2 - 2.5 * S), axis=1)
+    corrected = _rate(f, 0.1, g)
+    plain = _rate(f, 0.1)
+    assert np.abs(corrected[inner]).max() < 1e-9 * np.abs(plain[inner]).max()
+    assert np.abs(plain).max() > 0.1
+
+
+def test_the_walls_term_is_the_rate_of_their_share_of_the_density():
+    """A particle 0.6 h from a plane wall moving towards it at 0.3 m/s (the wall still, then
+    moving with it): its rate is rho0 Phi'(d) d'(t) from the table the wall force reads, the
+    derivative of the density's table rho0 Phi(d) to 2%, and nil when the wall moves with the
+    particle."""
+    f = _block(n_walls=1)
+    s, P, W = f.state, f.params, f.walls
+    i = 0
+    d = 0.6 * P.h
+    W.ds[0, i], W.d[0, i] = d, d
+    W.g[0, i] = W.n[0, i] = (0.0, 0.0, 1.0)
+    s.v[:] = 0.0
+    s.v[i] = (0.0, 0.0, -0.3)
+    base = _rate(f, 0.0)
+    W.ds[0, i] = 1e30
+    no_wall = _rate(f, 0.0)
+    expected = P.rest_density * table_lookup(f.dphi, d, P.h) * (-0.3)
+    assert expected > 0.0  # nearing the wall adds to the density
+    # the table the wall force reads (so density and force are one potential's), exactly
+    assert base[i] - no_wall[i] == pytest.approx(expected, rel=1e-9)
+    eps = 1e-7  # and the derivative of the density's table, to its sampling (1.1%)
+    dphi_dd = (table_lookup(f.phi, d + eps, P.h) - table_lookup(f.phi, d - eps, P.h)) / (2 * eps)
+    assert expected == pytest.approx(P.rest_density * dphi_dd * (-0.3), rel=0.02)
+    W.ds[0, i] = d
+    W.v[0, i] = (0.0, 0.0, -0.3)
+    assert _rate(f, 0.0)[i] - no_wall[i] == pytest.approx(0.0, abs=1e-9 * abs(expected))
+
+
+def _tank(**fluid):
+    from sph_bullet.tools.validate import _tank_sim
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the continuity's water at rest does not warn
+        sim = _tank_sim("wcsph", S, (0.4, 0.4), 0.3, 0.4, alpha=0.0, viscosity_model="laminar",
+                        viscosity=1e-3, **fluid)
+    sim.settle = 0.5
+    return sim
+
+
+def test_water_at_rest_stays_at_rest_with_physical_viscosity_only():
+    """The issue's tank: 0.4 m, 20 mm, 0.3 m deep (6,000 particles), settle 0.5 s, alpha 0,
+    laminar viscosity 1 mPa s, the default (hydrostatic mirrored) walls. With the continuity
+    density the rms speed after 2 s is under 30 mm/s and none escaped (measured 2026-12-22:
+    21 mm/s, none); with the summation density the water boils out (issue 33: 2,230 of 6,000
+    out within 2 s; tests/test_stress.py keeps that case)."""
+    sim = _tank(density="continuity")
+    assert sim.params.wall_alpha == 0.5 and sim.params.alpha == 0.0
+    while sim.state.t < 2.0 - 1e-9:
+        sim.step(2.0 - sim.state.t)
+    rms = float(np.sqrt((sim.state.v ** 2).sum(1).mean()))
+    escaped = sim.escaped
+    sim.close()
+    assert escaped == 0 and rms < 0.03, (rms, escaped)
+
+
+def test_hydrostatic_pressure_and_a_held_box_with_physical_viscosity_only():
+    """Continuity density, alpha 0, laminar viscosity: the settled tank's bottom pressure
+    within 1% of rho0 g H (measured +0.17%) and its slope within 1% of rho0 g, and a box held
+    half submerged feels rho0 g V_sub within 3% (measured +0.3%)."""
+    from sph_bullet.simulation import Simulation
+    from sph_bullet.tools.sweep import draft
+    from sph_bullet.tools.validate import hydrostatic
+    fluid = dict(density="continuity", alpha=0.0, viscosity_model="laminar")
+    r = hydrostatic("wcsph", **fluid)
+    assert r["value"] < 0.01, r["value"]
+    assert r["dp_ddepth"] == pytest.approx(r["rho0_g"], rel=0.01)
+    P = FluidParams.from_preset("wcsph", spacing=S, height=0.2, **fluid)
+    L, a = 0.44, 0.2
+    sim = Simulation(P, [((0, 0, 0), (L, L, 0.2))], domain=((-0.1,) * 3, (L + 0.1,) * 3))
+    sim.settle = 0.4
+    sim.add_collider(os.path.join(URDF, "box_tank.urdf"), scale=L)
+    body = sim.add_body(os.path.join(URDF, "cube.urdf"), position=(L / 2, L / 2, 0.2),
+                        scale=2.0, density=500.0, hold=1e9)
+    fz = []
+    while sim.state.t < 1.2:
+        sim.step()
+        if sim.state.t > 0.6:
+            fz.append(sim.body_force[1][2])
+    d = draft({"edge": a, "area": L * L, "floor": 0.0}, sim.state.n * S ** 3,
+              float(body.pos[2]) - a / 2)
+    expected = P.rest_density * 9.81 * a * a * d * a
+    sim.close()
+    assert np.mean(fz) == pytest.approx(expected, rel=0.03)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"density": "continuous"}, "fluid.density: must be one of"),
+    ({"density": "continuity", "preset": "dfsph"}, "is for the wcsph preset"),
+    ({"density_diffusion": 1.5}, "fluid.density_diffusion: must lie in [0, 1]"),
+    ({"wall_alpha": -0.1}, "fluid.wall_alpha: must lie in [0, 10]"),
+])
+def test_bad_density_settings_name_the_key(kw, message):
+    kw = dict(kw)
+    preset = kw.pop("preset", "wcsph")
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[")):
+        FluidParams.from_preset(preset, **kw)
+
+
+def test_the_walls_artificial_viscosity_is_derived_and_the_warning_names_the_cure():
+    """wall_alpha: the fluid's alpha under the artificial model, at least 0.5 with the
+    continuity density, 0 otherwise; the summation's alpha-0 warning names the continuity."""
+    assert FluidParams.from_preset("wcsph").wall_alpha == 0.1
+    assert FluidParams.from_preset("wcsph", density="continuity").wall_alpha == 0.5
+    assert FluidParams.from_preset("wcsph", density="continuity", wall_alpha=0.2).wall_alpha == 0.2
+    with pytest.warns(RuntimeWarning, match="density = 'continuity'"):
+        P = FluidParams.from_preset("wcsph", alpha=0.0)
+    assert P.wall_alpha == 0.0
