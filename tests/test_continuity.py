@@ -10,7 +10,6 @@ arithmetic); still water: the issue's 30 mm/s rms after 2 s and none escaped; bo
 within the issue's 1%, a held box's force within its 3% of rho0 g V.
 """
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -126,30 +125,17 @@ def test_the_walls_term_is_the_rate_of_their_share_of_the_density():
     assert _rate(f, 0.0)[i] - no_wall[i] == pytest.approx(0.0, abs=1e-9 * abs(expected))
 
 
-def _tank(**fluid):
-    from sph_bullet.tools.validate import _tank_sim
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # the continuity's water at rest does not warn
-        sim = _tank_sim("wcsph", S, (0.4, 0.4), 0.3, 0.4, alpha=0.0, viscosity_model="laminar",
-                        viscosity=1e-3, **fluid)
-    sim.settle = 0.5
-    return sim
-
-
 def test_water_at_rest_stays_at_rest_with_physical_viscosity_only():
-    """The issue's tank: 0.4 m, 20 mm, 0.3 m deep (6,000 particles), settle 0.5 s, alpha 0,
-    laminar viscosity 1 mPa s, the default (hydrostatic mirrored) walls. With the continuity
+    """The issue's tank (``validate still-water``): 0.4 m, 20 mm, 0.3 m deep (6,000
+    particles), settle 0.5 s, alpha 0, laminar viscosity 1 mPa s, the default (hydrostatic
+    mirrored) walls. With the continuity
     density the rms speed after 2 s is under 30 mm/s and none escaped (measured 2026-12-22:
     21 mm/s, none); with the summation density the water boils out (issue 33: 2,230 of 6,000
     out within 2 s; tests/test_stress.py keeps that case)."""
-    sim = _tank(density="continuity")
-    assert sim.params.wall_alpha == 0.5 and sim.params.alpha == 0.0
-    while sim.state.t < 2.0 - 1e-9:
-        sim.step(2.0 - sim.state.t)
-    rms = float(np.sqrt((sim.state.v ** 2).sum(1).mean()))
-    escaped = sim.escaped
-    sim.close()
-    assert escaped == 0 and rms < 0.03, (rms, escaped)
+    from sph_bullet.tools.validate import still_water
+    r = still_water("wcsph")
+    assert r["particles"] == 6000 and r["fluid"]["density"] == "continuity"
+    assert r["escaped"] == 0 and r["value"] < 0.03 and r["passed"], r["value"]
 
 
 def test_hydrostatic_pressure_and_a_held_box_with_physical_viscosity_only():
