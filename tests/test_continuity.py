@@ -190,3 +190,43 @@ def test_the_walls_artificial_viscosity_is_derived_and_the_warning_names_the_cur
     with pytest.warns(RuntimeWarning, match="density = 'continuity'"):
         P = FluidParams.from_preset("wcsph", alpha=0.0)
     assert P.wall_alpha == 0.0
+
+
+def test_a_particle_thrown_clear_keeps_half_the_rest_density():
+    """A block flying apart (no gravity, no walls, 2 m/s outward from its centre): where
+    negative pressures are clamped the continuity's density stops at half of rho0
+    (``continuity.FLOOR``) instead of thinning towards nothing: its outer particles reach
+    the floor, none goes below it."""
+    from sph_bullet.fluid.continuity import FLOOR
+    f = _block()
+    s = f.state
+    c = s.x.mean(0)
+    s.v[:] = 2.0 * (s.x - c) / np.linalg.norm(s.x - c, axis=1).max()
+    f.g[:] = 0.0
+    low = []
+    for _ in range(150):
+        f.step(f.plan()[0])
+        low.append(s.rho.min() / f.params.rest_density)
+    assert min(low) == pytest.approx(FLOOR, abs=1e-12)
+    assert low[10] > FLOOR + 0.1  # it thinned over the run, not at once
+    assert np.sum(s.rho <= FLOOR * f.params.rest_density) > 10
+
+
+def test_the_walls_artificial_viscosity_keeps_its_table_beside_morris_no_slip():
+    """A particle nearing a wall at 1 m/s: the walls' artificial viscosity (wall_alpha 0.5)
+    is the same whether the walls are no-slip under Morris's viscosity (whose own tables
+    differ) or free-slip, to the no-slip term's share at a viscosity of 1e-9 Pa s."""
+    acc = []
+    for slip in ("no-slip", "free"):
+        f = _block(n_walls=1, viscosity_model="morris", viscosity=1e-9, wall_slip=slip,
+                   wall_alpha=0.5)
+        s, W = f.state, f.walls
+        W.d[0, 0] = W.ds[0, 0] = 0.4 * f.params.h
+        W.g[0, 0] = W.n[0, 0] = (0.0, 0.0, 1.0)
+        s.v[:] = 0.0
+        s.v[0] = (0.0, 0.0, -1.0)
+        a = np.zeros_like(s.x)
+        f.wall_viscosity(a)
+        acc.append(a[0, 2])
+    assert acc[1] > 1.0  # it pushes the particle back
+    assert acc[0] == pytest.approx(acc[1], rel=1e-6)

@@ -22,7 +22,16 @@ agree while the particles move as a continuum. Walls take no part in the diffusi
 through them).
 
 ``delta`` is ``fluid.density_diffusion`` (0.1, as DualSPHysics and Antuono et al. 2010).
-The density advances by ``rho += dt D rho/Dt`` after the step's forces (``density_step``).
+The density advances by ``rho += dt D rho/Dt`` after the step's forces (``density_step``),
+held at ``FLOOR rho0`` from below where negative pressures are clamped (``fluid.
+clamp_negative_pressure``, the default; the pressure is 0 below rho0 anyway): a particle thrown
+clear of the water would otherwise thin without bound (58 kg/m^3 in SPHERIC test 2), its
+volume ``m/rho`` then weighing its neighbours' diffusion and viscosity many times over the
+step's bound (with no-slip walls and alpha 0 a particle ran away at 1.2 s). Half of rho0 keeps
+those weights within 2x (the diffusion's bound is 3x the acoustic step); a floor at rho0
+itself ratchets the free surface's density up (its noise cut on one side): SPHERIC test 2 at
+35 mm went from 5.1 to 9.2 cm. The summation's density has its floor in the particle's own
+share, ``m W(0)``.
 """
 from __future__ import annotations
 
@@ -30,6 +39,8 @@ from numba import njit, prange
 
 from .kernels import accurate_dwdr, pair_r, row3, table_lookup
 from .periodic import OPEN, nearest
+
+FLOOR = 0.5  # of rho0: the density's floor where negative pressures are clamped (module doc)
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -116,7 +127,7 @@ def continuity_rate_half(x, v, rho, nbr, cnt, one, rows, m, h, kind, delta, c0, 
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def density_step(rho, drho, dt):
-    """``rho += dt drho`` in place."""
+def density_step(rho, drho, dt, floor):
+    """``rho = max(rho + dt drho, floor)`` in place (``floor``: module doc)."""
     for i in prange(rho.shape[0]):
-        rho[i] += dt * drho[i]
+        rho[i] = max(rho[i] + dt * drho[i], floor)

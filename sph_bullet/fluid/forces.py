@@ -444,14 +444,15 @@ def wall_hydrostatic(wall_d, wall_n, phi, mnn, G, h, a):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, ktt, alpha, c0, nu, h, rho0):
+def _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, kvn, ktt, alpha, c0, nu, h, rho0):
     """Viscosity against the wall's ghost lattice, ``u = v_i - v_w``: artificial, the ghosts at
     the wall's velocity, normal part, approaching only, ``alpha c0 (h/2) q K_nn(d) (u.n^) n^``;
     laminar (no-slip walls: ``nu`` > 0, else 0), the ghosts at ``2 v_w - v_i`` (Adami, Hu &
-    Adams 2012, eq. 23, the fluid's velocity mirrored through the wall's), ``20 nu q [K_nn
+    Adams 2012, eq. 23, the fluid's velocity mirrored through the wall's), ``20 nu q [K_vn
     (u.n^) n^ + K_tt (u - (u.n^) n^)]``, ``q = 2 rho0/(rho_i + rho0)``: the pair terms of
     ``wcsph_forces`` summed over the ghosts (``kernels.wall_viscosity_table``,
-    ``wall_tangential_viscosity_table``)."""
+    ``wall_tangential_viscosity_table``; ``K_vn`` is ``K_nn`` for the laminar form, and Morris's
+    tables for his: ``FluidSolver.kvn``)."""
     nx, ny, nz, nn = _axis(wall_n, c, i)
     if nn <= 0.0:
         return 0.0, 0.0, 0.0
@@ -460,8 +461,8 @@ def _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, ktt, alpha, c0, nu, h, rho0
     uz = v[i, 2] - wall_v[c, i, 2]
     un = ux * nx + uy * ny + uz * nz  # u.n, n of squared length nn: (u.n^) n^ = (un / nn) n
     q = 2.0 * rho0 / (rho[i] + rho0)
-    kn = table_lookup(knn, d, h)
-    s = q * kn * (alpha * c0 * 0.5 * h * min(un, 0.0) + 20.0 * nu * un) / nn
+    s = q * (alpha * c0 * 0.5 * h * min(un, 0.0) * table_lookup(knn, d, h)
+             + (20.0 * nu * un * table_lookup(kvn, d, h) if nu > 0.0 else 0.0)) / nn
     ax = s * nx
     ay = s * ny
     az = s * nz
@@ -475,15 +476,15 @@ def _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, ktt, alpha, c0, nu, h, rho0
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def wall_viscosity(v, rho, wall_d, wall_n, wall_v, knn, ktt, alpha, c0, nu, h, rho0, a):
+def wall_viscosity(v, rho, wall_d, wall_n, wall_v, knn, kvn, ktt, alpha, c0, nu, h, rho0, a):
     """``a_i += `` the walls' viscosity (``_wall_visc``) for every collider."""
     n_walls = wall_d.shape[0]
     for i in prange(a.shape[0]):
         for c in range(n_walls):
             d = wall_d[c, i]
             if d < h:
-                hx, hy, hz = _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, ktt, alpha, c0, nu,
-                                        h, rho0)
+                hx, hy, hz = _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, kvn, ktt, alpha,
+                                        c0, nu, h, rho0)
                 a[i, 0] += hx
                 a[i, 1] += hy
                 a[i, 2] += hz
@@ -491,7 +492,7 @@ def wall_viscosity(v, rho, wall_d, wall_n, wall_v, knn, ktt, alpha, c0, nu, h, r
 
 @njit(cache=True, fastmath=True)
 def wall_reaction(x, v, p, rho, m, h, rho0, seed, wall_d, wall_n, wall_v, phi, dphi, mnn, knn,
-                  ktt, G, alpha, c0, nu, c, com, out):
+                  kvn, ktt, G, alpha, c0, nu, c, com, out):
     """Force and torque about ``com`` that collider ``c`` receives from the fluid.
 
     The reaction of every wall term above (pressure; the hydrostatic term when ``mnn`` is not
@@ -527,7 +528,7 @@ def wall_reaction(x, v, p, rho, m, h, rho0, seed, wall_d, wall_n, wall_v, phi, d
             gy -= m * hy
             gz -= m * hz
         if visc:
-            hx, hy, hz = _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, ktt, alpha, c0, nu, h,
+            hx, hy, hz = _wall_visc(v, rho, wall_v, wall_n, c, i, d, knn, kvn, ktt, alpha, c0, nu, h,
                                     rho0)
             gx -= m * hx
             gy -= m * hy

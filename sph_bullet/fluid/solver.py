@@ -24,6 +24,7 @@ import warnings
 
 import numpy as np
 
+from .continuity import FLOOR as DENSITY_FLOOR
 from .continuity import continuity_rate, continuity_rate_half, density_step
 from .density import (DENSITY_KERNEL, compression, linear_eos, summation_density,
                       summation_density_half, tait_eos)
@@ -97,7 +98,8 @@ class WCSPHSolver:
             # (forward Euler) amplified the lattice's acoustic modes (omega dt ~ 1 there)
             with t("density"):
                 f.density_rate()
-                density_step(s.rho, f.drho, dt)
+                density_step(s.rho, f.drho, dt, DENSITY_FLOOR * P.rest_density
+                             if P.clamp_negative_pressure else -math.inf)
 
 
 def _dfsph():
@@ -181,11 +183,13 @@ class FluidSolver:
                     if self.wall_alpha > 0 or self.wall_nu > 0 else np.zeros(1))
         self.ktt = (wall_tangential_viscosity_table(params.h, params.kernel, params.spacing)
                     if self.wall_nu > 0 else np.zeros(1))
+        self.kvn = self.knn  # the no-slip viscosity's normal table (the artificial's: knn)
         if self.wall_nu > 0 and params.viscosity_model == "morris":
             # Morris's pair term over the ghosts, 2 nu (rho0/rho) sum_b V W'(r) r/(r^2 + eta2)
             # 2 (v_i - v_w) = 4 nu (K_nn + 2 K_tt) (v_i - v_w), in the laminar form's
             # 20 nu [K_nn u_n + K_tt u_t] (``forces._wall_visc``): both tables (K_nn + 2 K_tt)/5
-            self.knn = self.ktt = np.ascontiguousarray((self.knn + 2.0 * self.ktt) / 5.0)
+            # (the walls' artificial viscosity keeps K_nn: with alpha > 0 it read these once)
+            self.kvn = self.ktt = np.ascontiguousarray((self.knn + 2.0 * self.ktt) / 5.0)
         self.pressure = SOLVERS[params.preset]()(params)
         # the Leapfrog's previous acceleration is read (and so reordered) only where the
         # solver's step goes through ``integrate`` with the Leapfrog (DFSPH integrates itself):
@@ -366,7 +370,8 @@ class FluidSolver:
             if self.keep_wall_velocities:
                 self.v_walls[:] = self.state.v
             wall_viscosity(self.state.v, self.state.rho, self.walls.ds, self.walls.g,
-                           self.walls.v, self.knn, self.ktt, self.wall_alpha, P.c0, self.wall_nu,
+                           self.walls.v, self.knn, self.kvn, self.ktt, self.wall_alpha, P.c0,
+                           self.wall_nu,
                            P.h, P.rest_density, a)
 
     @property
