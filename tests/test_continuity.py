@@ -133,7 +133,7 @@ def test_water_at_rest_stays_at_rest_with_physical_viscosity_only():
     21 mm/s, none); with the summation density the water boils out (issue 33: 2,230 of 6,000
     out within 2 s; tests/test_stress.py keeps that case)."""
     from sph_bullet.tools.validate import still_water
-    r = still_water("wcsph")
+    r = still_water("wcsph")  # its walls' artificial viscosity derived: 0.5
     assert r["particles"] == 6000 and r["fluid"]["density"] == "continuity"
     assert r["escaped"] == 0 and r["value"] < 0.03 and r["passed"], r["value"]
 
@@ -184,12 +184,16 @@ def test_bad_density_settings_name_the_key(kw, message):
 def test_the_walls_artificial_viscosity_is_derived_and_the_warning_names_the_cure():
     """wall_alpha: the fluid's alpha under the artificial model, at least 0.5 with the
     continuity density, 0 otherwise; the summation's alpha-0 warning names the continuity."""
-    assert FluidParams.from_preset("wcsph").wall_alpha == 0.1
-    assert FluidParams.from_preset("wcsph", density="continuity").wall_alpha == 0.5
-    assert FluidParams.from_preset("wcsph", density="continuity", wall_alpha=0.2).wall_alpha == 0.2
+    import dataclasses
+    assert FluidParams.from_preset("wcsph").walls_alpha == 0.1
+    P = FluidParams.from_preset("wcsph", density="continuity")
+    assert P.walls_alpha == 0.5 and P.wall_alpha is None
+    assert FluidParams.from_preset("wcsph", density="continuity", wall_alpha=0.2).walls_alpha == 0.2
     with pytest.warns(RuntimeWarning, match="density = 'continuity'"):
-        P = FluidParams.from_preset("wcsph", alpha=0.0)
-    assert P.wall_alpha == 0.0
+        P = FluidParams.from_preset("wcsph", alpha=0.0, viscosity_model="morris")
+    assert P.walls_alpha == 0.0
+    # derived again after a replace that turns the continuity on
+    assert dataclasses.replace(P, density="continuity").walls_alpha == 0.5
 
 
 def test_a_particle_thrown_clear_keeps_half_the_rest_density():

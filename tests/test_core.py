@@ -108,9 +108,6 @@ def test_direct_params_take_the_preset_defaults(preset):
     assert (FluidParams(preset=preset, spacing=0.01, alpha=0.3)
             == FluidParams.from_preset(preset, spacing=0.01, alpha=0.3))
     for key, value in FluidParams.defaults(preset).items():
-        if value is None:  # derived from the others (wall_alpha): the same either way
-            assert getattr(FluidParams(preset=preset), key) is not None, key
-            continue
         assert getattr(FluidParams(preset=preset), key) == value, key
     assert FluidParams(preset=preset, **{"contact_distance": None}).contact_distance == (
         FluidParams.defaults(preset)["contact_distance"])

@@ -195,8 +195,9 @@ class FluidParams:
                        DualSPHysics and Antuono et al. 2010; it joins the viscous step bound)
     wall_alpha         the walls' artificial viscosity (Monaghan's, normal part, approaching
                        particles only, against the wall's velocity: ``forces._wall_visc``);
-                       derived: ``alpha`` under the artificial model, else 0, and at least 0.5
-                       with the continuity density (``CONTINUITY_WALL_ALPHA``), which the
+                       left out (None), ``walls_alpha`` derives it: ``alpha`` under the
+                       artificial model, else 0, and at least 0.5 with the continuity density
+                       (``CONTINUITY_WALL_ALPHA``), which the
                        mirrored walls' pumping needs: the same tank with alpha 0 reached 69 mm/s
                        after 3 s with none at the walls, 27 with 0.1, 21 with 0.5. It acts along
                        the wall's normal only: no drag along a body's surface
@@ -294,13 +295,9 @@ class FluidParams:
         if self.density == "continuity" and self.preset != "wcsph":
             bad("density", f"'continuity' is for the wcsph preset (dfsph and seed sum the "
                 f"density from the positions), got preset {self.preset!r}")
-        if self.wall_alpha is None:  # derived: the fluid's own, or the continuity's walls'
-            own = self.alpha if self.viscosity_model == "artificial" else 0.0
-            object.__setattr__(self, "wall_alpha", float(
-                max(own, CONTINUITY_WALL_ALPHA) if self.density == "continuity" else own))
-        v = self.wall_alpha
-        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                and 0.0 <= v <= 10.0):
+        v = self.wall_alpha  # None: derived (``walls_alpha``), also after ``replace``
+        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool)
+                                  and math.isfinite(v) and 0.0 <= v <= 10.0):
             bad("wall_alpha", f"must lie in [0, 10], got {v!r}")
         v = self.density_diffusion
         if not (isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0):
@@ -356,7 +353,7 @@ class FluidParams:
         quiet = self.preset == "wcsph" and (
             self.wall_pressure == "consistent"
             or (self.density == "continuity" and self.density_diffusion > 0.0
-                and self.wall_alpha >= MIN_ALPHA))
+                and self.walls_alpha >= MIN_ALPHA))
         if self.preset != "seed" and not quiet and not (self.viscosity_model == "artificial"
                                                         and self.alpha >= MIN_ALPHA):
             key, what = (("alpha", f"alpha = {self.alpha:g}")
@@ -378,6 +375,16 @@ class FluidParams:
         object.__setattr__(self, "radius", 0.5 * self.spacing)
         object.__setattr__(self, "c0", float(c0))
         object.__setattr__(self, "stiffness", float(stiffness))
+
+    @property
+    def walls_alpha(self) -> float:
+        """The walls' artificial viscosity in use: ``wall_alpha``, or where it is left out
+        (None) the fluid's ``alpha`` under the artificial model, else 0, and at least
+        ``CONTINUITY_WALL_ALPHA`` with the continuity density."""
+        if self.wall_alpha is not None:
+            return float(self.wall_alpha)
+        own = self.alpha if self.viscosity_model == "artificial" else 0.0
+        return float(max(own, CONTINUITY_WALL_ALPHA) if self.density == "continuity" else own)
 
     @property
     def sound(self) -> float:

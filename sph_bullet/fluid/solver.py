@@ -176,7 +176,7 @@ class FluidSolver:
         # the walls' viscosity (ghost lattice at the wall's velocity): artificial (normal part)
         # and, with no-slip walls, laminar (both parts: K_tt); 1-element arrays switch it off
         fluid = params.preset != "seed"
-        self.wall_alpha = params.wall_alpha if fluid else 0.0
+        self.wall_alpha = params.walls_alpha if fluid else 0.0
         self.wall_nu = (params.viscosity / params.rest_density
                         if fluid and params.wall_slip == "no-slip" else 0.0)
         self.knn = (wall_viscosity_table(params.h, params.kernel, params.spacing)
