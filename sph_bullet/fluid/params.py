@@ -112,16 +112,18 @@ class FluidParams:
                        0.081. The implicit solver's large steps carry less numerical dissipation
                        than wcsph's (0.048 at 12 mm with 0.1); the viscosity acts only between
                        approaching particles, so in water at rest it carries a little weight.
-                       Keep alpha >= 0.05 in tanks under gravity: at 0 (and with the laminar model
-                       alone) water at rest boils (wcsph rms 28 mm/s -> 1.1 m/s in 0.6 s, dfsph
-                       -> 0.2 m/s). The mirrored wall force, 2 p_i rho0 grad Phi, is twice the
+                       With the summation density keep alpha >= 0.05 in tanks under gravity: at
+                       0 (and with the laminar model alone) water at rest boils (wcsph rms 28
+                       mm/s -> 1.1 m/s in 0.6 s, dfsph -> 0.2 m/s); wcsph with ``density =
+                       "continuity"`` stays at rest at alpha 0 (see there). The mirrored wall force, 2 p_i rho0 grad Phi, is twice the
                        energy-consistent one (p_i rho0 grad Phi: the derivative of the internal
                        energy through the wall's share of the density), and does net work as the
                        pressure fluctuates; with 1 p_i (``wall_pressure = "consistent"``) it
                        stops, but the first layer at a wall sits compressed. alpha 0.05: wcsph 30
                        mm/s, dfsph 10 mm/s after 2 s. Below 0.05, or without the artificial model,
                        wcsph and dfsph warn (``MIN_ALPHA``), but for wcsph with
-                       ``wall_pressure = "consistent"`` (which does not pump: see there)
+                       ``wall_pressure = "consistent"`` (which does not pump: see there) or
+                       with ``density = "continuity"`` and ``walls_alpha`` at least 0.05
     surface_tension    sigma, N/m (0 switches it off at no cost)
     surface_threshold  colour-field gradient threshold l, 1/m
     xsph               XSPH epsilon (0 switches it off at no cost)
