@@ -21,7 +21,7 @@ import pytest
 from sph_bullet.tools.cli import main
 from sph_bullet.fluid.params import ConfigError, FluidParams
 from sph_bullet.simulation import Simulation
-from sph_bullet.tools.sweep import case_geometry, draft, sweep, table
+from sph_bullet.tools.sweep import case_geometry, sweep, table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMALL = os.path.join(ROOT, "tests", "data", "sweep_small.toml")
@@ -90,23 +90,9 @@ def test_held_body_feels_archimedes_force():
     """A box held half submerged in settled water: the fluid's vertical force on it, averaged
     over 0.6 s, is rho0 g V_submerged within 5% (measured +2.9%; +18% with the walls mirroring
     the particle's own pressure, ``fluid.wall_pressure = "mirror"``)."""
-    P = FluidParams.from_preset("wcsph", spacing=0.02, height=0.2)
-    L, a = 0.44, 0.2
-    sim = Simulation(P, [((0, 0, 0), (L, L, 0.2))], domain=((-0.1,) * 3, (L + 0.1,) * 3))
-    sim.settle = 0.4
-    sim.add_collider(os.path.join(URDF, "box_tank.urdf"), scale=L)
-    body = sim.add_body(os.path.join(URDF, "cube.urdf"), position=(L / 2, L / 2, 0.2),
-                        scale=2.0, density=500.0, hold=1e9)
-    geo = {"edge": a, "area": L * L, "floor": 0.0}
-    fz = []
-    while sim.state.t < 1.2:
-        sim.step()
-        if sim.state.t > 0.6:
-            fz.append(sim.body_force[1][2])
-    d = draft(geo, sim.state.n * P.spacing ** 3, float(body.pos[2]) - a / 2)
-    expected = P.rest_density * 9.81 * a * a * d * a
-    assert np.mean(fz) == pytest.approx(expected, rel=0.05)
-    sim.close()
+    from conftest import held_box_force
+    force, expected = held_box_force(FluidParams.from_preset("wcsph", spacing=0.02, height=0.2))
+    assert force == pytest.approx(expected, rel=0.05)
 
 
 def test_sweep_cli_json_and_plot(tmp_path, capsys):

@@ -9,8 +9,6 @@ diffusion conserves sum_i V_i D rho_i to 1e-12 of sum_i V_i |D rho_i| (exact in 
 arithmetic); still water: the issue's 30 mm/s rms after 2 s and none escaped; bottom pressure
 within the issue's 1%, a held box's force within its 3% of rho0 g V.
 """
-import os
-
 import numpy as np
 import pytest
 
@@ -23,7 +21,6 @@ from sph_bullet.fluid.periodic import OPEN
 from sph_bullet.fluid.walls import WallData
 
 S = 0.02
-URDF = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "urdf")
 
 
 def _block(n_walls=0, **kw):
@@ -142,30 +139,15 @@ def test_hydrostatic_pressure_and_a_held_box_with_physical_viscosity_only():
     """Continuity density, alpha 0, laminar viscosity: the settled tank's bottom pressure
     within 1% of rho0 g H (measured +0.17%) and its slope within 1% of rho0 g, and a box held
     half submerged feels rho0 g V_sub within 3% (measured +0.3%)."""
-    from sph_bullet.simulation import Simulation
-    from sph_bullet.tools.sweep import draft
+    from conftest import held_box_force
     from sph_bullet.tools.validate import hydrostatic
     fluid = dict(density="continuity", alpha=0.0, viscosity_model="laminar")
     r = hydrostatic("wcsph", **fluid)
     assert r["value"] < 0.01, r["value"]
     assert r["dp_ddepth"] == pytest.approx(r["rho0_g"], rel=0.01)
-    P = FluidParams.from_preset("wcsph", spacing=S, height=0.2, **fluid)
-    L, a = 0.44, 0.2
-    sim = Simulation(P, [((0, 0, 0), (L, L, 0.2))], domain=((-0.1,) * 3, (L + 0.1,) * 3))
-    sim.settle = 0.4
-    sim.add_collider(os.path.join(URDF, "box_tank.urdf"), scale=L)
-    body = sim.add_body(os.path.join(URDF, "cube.urdf"), position=(L / 2, L / 2, 0.2),
-                        scale=2.0, density=500.0, hold=1e9)
-    fz = []
-    while sim.state.t < 1.2:
-        sim.step()
-        if sim.state.t > 0.6:
-            fz.append(sim.body_force[1][2])
-    d = draft({"edge": a, "area": L * L, "floor": 0.0}, sim.state.n * S ** 3,
-              float(body.pos[2]) - a / 2)
-    expected = P.rest_density * 9.81 * a * a * d * a
-    sim.close()
-    assert np.mean(fz) == pytest.approx(expected, rel=0.03)
+    force, expected = held_box_force(
+        FluidParams.from_preset("wcsph", spacing=S, height=0.2, **fluid))
+    assert force == pytest.approx(expected, rel=0.03)
 
 
 @pytest.mark.parametrize("kw, message", [
