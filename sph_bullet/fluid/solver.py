@@ -371,8 +371,7 @@ class FluidSolver:
                 self.v_walls[:] = self.state.v
             wall_viscosity(self.state.v, self.state.rho, self.walls.ds, self.walls.g,
                            self.walls.v, self.knn, self.kvn, self.ktt, self.wall_alpha, P.c0,
-                           self.wall_nu,
-                           P.h, P.rest_density, a)
+                           self.wall_nu, P.h, P.rest_density, a)
 
     @property
     def wall_p(self):
