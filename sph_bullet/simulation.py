@@ -628,7 +628,7 @@ class Simulation:
         ``v_new`` added (new ids, at rest density and zero pressure), and the solver and the
         per-particle buffers made for the new count. The solver's carried state (the
         Leapfrog's previous acceleration) follows the particles; a DFSPH warm start begins
-        again from zero pressure."""
+        again from zero pressure, a transport velocity's ``v~ - v`` from zero."""
         s = self.state
         keep = np.ones(s.n, bool) if keep is None else keep
         a_prev = self.fluid.a_prev

@@ -205,13 +205,16 @@ def test_channel_flow_profile_and_convergence(case):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the Taylor-Green vortex decays 3x too fast at 50 "
-                   "particles per period (particle disorder; docs/validation.md)")
 def test_taylor_green_decay_rate_within_5_percent():
     """The aim of issue 33: the kinetic energy's decay rate within 5% of -16 pi^2 / Re at
-    Re = 100. Not met (measured 2026-12-22: +200% at 50 per period); strict, so a fix shows."""
+    Re = 100, at 25 and 50 particles per period (wcsph with the transport velocity, from a
+    relaxed start; measured 2026-12-25: 1.0% and 0.03%, E(t) within 3.1% and 1.2% of the
+    exact), the finer no worse in either."""
     from sph_bullet.tools.validate import taylor_green
-    assert taylor_green("wcsph", (50,))["value"] <= 0.05
+    r = taylor_green("wcsph", (25, 50))
+    assert r["passed"] and r["errors"]["50"] <= 0.05, r["errors"]
+    assert r["errors"]["50"] <= r["errors"]["25"], r["errors"]
+    assert r["energy_errors"]["50"] <= min(0.05, r["energy_errors"]["25"]), r["energy_errors"]
 
 
 def test_a_scene_without_gravity_does_not_warn_of_still_water():

@@ -56,7 +56,7 @@ _COMMON_DEFAULTS = dict(
     density_tolerance=0.001, divergence_tolerance=0.001, max_iterations=100,
     min_density_iterations=2, warm_start=False,
     clamp_negative_pressure=True, density="summation", density_diffusion=0.1,
-    wall_alpha=None, shifting=0.0,
+    wall_alpha=None, shifting=0.0, transport_velocity=0.0,
     wall_pressure="hydrostatic", wall_slip="free", contact_distance=1.0, height=1.0,
     gravity=9.81,
 )
@@ -215,6 +215,17 @@ class FluidParams:
                        against 68 without (112 at half the step); 28 with the warm start, which
                        saves density iterations (6 a step against 24; docs/method.md,
                        "Particle shifting")
+    transport_velocity wcsph's transport-velocity formulation (``fluid/transport.py``; Adami,
+                       Hu & Adams 2013): the particles move with ``v + dt/2 a_b``, ``a_b`` the
+                       pressure gradient of a background pressure ``p_b = transport_velocity
+                       rho0 c0^2`` (which keeps them evenly spread), and the momentum takes the
+                       extra stress of the difference. 0 (default): off; in [0, 10]; 1 is
+                       Adami et al.'s ``p_b``. For confined flows without a free surface
+                       (periodic boxes, filled channels: at a free surface it pushes the
+                       particles out); with the summation density. Measured 2026-12-25, the
+                       Taylor-Green vortex at Re = 100 (Wendland kernel, a relaxed start): the
+                       energy's decay rate within 1.0% / 0.03% of the exact at 25 / 50
+                       particles per period, 5.4x / 3.6x the exact without it
     wall_slip          "free" (default): walls exert no tangential viscous force; "no-slip": the
                        walls add the laminar viscosity of ``viscosity`` against ghosts moving at
                        2 v_wall - v_i (Adami, Hu & Adams 2012), whatever ``viscosity_model`` the
@@ -255,6 +266,7 @@ class FluidParams:
     density_diffusion: float = None
     wall_alpha: float = None
     shifting: float = None
+    transport_velocity: float = None
     wall_pressure: str = None
     wall_slip: str = None
     contact_distance: float = None
@@ -322,6 +334,11 @@ class FluidParams:
         if self.shifting > 0.0 and self.preset != "dfsph":
             bad("shifting", f"particle shifting is for the dfsph preset (wcsph: density = "
                 f"'continuity'), got preset {self.preset!r}")
+        in_range("transport_velocity", 0.0, 10.0, " (of rho0 c0^2)")
+        if self.transport_velocity > 0.0 and (self.preset != "wcsph"
+                                               or self.density != "summation"):
+            bad("transport_velocity", f"the transport velocity is for the wcsph preset with the "
+                f"summation density, got preset {self.preset!r} with density {self.density!r}")
         in_range("density_diffusion", 0.0, 1.0)
         one_of("wall_pressure", WALL_PRESSURES)
         in_range("contact_distance", 0.1, 1.0, " (particle radii)")

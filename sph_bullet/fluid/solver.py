@@ -40,6 +40,7 @@ from .params import FluidParams
 from .periodic import period, wrap
 from .state import FluidState
 from .timers import PhaseTimer
+from .transport import transport_drift, transport_forces
 from .walls import WallData
 
 
@@ -91,7 +92,9 @@ class WCSPHSolver:
                        P.rest_density, f.walls.ds, f.walls.g, f.dphi_p, G.per, s.a, f.div)
             f.wall_hydrostatic(s.a)
             f.wall_viscosity(s.a)
+            f.transport_forces(s.a)
         f.integrate(dt)
+        f.transport_drift(dt)
         if P.density == "continuity":
             # the rate at the new positions and velocities: rho^{n+1} = rho^n + dt D(x^{n+1},
             # v^{n+1}), the symplectic Euler of the pair (v, rho); the rate at the step's start
@@ -209,17 +212,23 @@ class FluidSolver:
         self._si = np.empty(state.n, np.int64)
         self.substep_warned = False
         self.reorder_particles = True  # cell order every step (measured in benchmarks/core.py)
+        # the transport velocity's background pressure (``transport``; 0: off), and v~ - v of
+        # the last step, which the particles carry (reordered with them)
+        self.p_b = params.transport_velocity * params.rest_density * params.c0 ** 2
+        self.dv_transport = np.zeros((state.n if self.p_b > 0.0 else 0, 3))
+        self._a_b = np.zeros_like(self.dv_transport)
         # half lists (each pair once, scattered to j) where every pair pass of the solver
-        # has a half-list form: wcsph and dfsph without surface tension (measured in
-        # docs/performance.md)
+        # has a half-list form: wcsph and dfsph without surface tension or transport velocity
+        # (measured in docs/performance.md)
         self.half_supported = (params.preset != "seed" and params.surface_tension == 0.0
-                               and not any(self.periodic))
+                               and not any(self.periodic) and self.p_b == 0.0)
         self.half_pairs = self.half_supported  # off: full lists (the reference; tests)
         # wcsph's summation density from the kept lists' refine pass (off: its own pass over
         # the pairs; benchmarks/core.py --compare-fused)
         self.fuse_density = True
         self.search = params.neighbor_search
-        self.extra_arrays: list[np.ndarray] = []  # solver-owned per-particle arrays to reorder
+        # solver-owned per-particle arrays to reorder
+        self.extra_arrays: list[np.ndarray] = [self.dv_transport] if self.p_b > 0.0 else []
         self._fresh = False  # neighbour lists built for the current positions (by ``plan``)
         self._pair_sums = False  # the refine pass summed the density's pairs (``density``)
         self._wsum = np.zeros(0)
@@ -399,6 +408,21 @@ class FluidSolver:
             wall_viscosity(self.state.v, self.state.rho, self.walls.ds, self.walls.g,
                            self.walls.v, self.knn, self.kvn, self.ktt, self.wall_alpha, P.c0,
                            self.wall_nu, P.h, P.rest_density, a)
+
+    def transport_forces(self, a):
+        """With a transport velocity (``transport``): add the extra stress's acceleration to
+        ``a`` and keep the background pressure's (``_a_b``) for ``transport_drift``."""
+        if self.p_b > 0.0:
+            P, s, G, W = self.params, self.state, self.grid, self.walls
+            transport_forces(s.x, s.v, s.rho, self.dv_transport, G.nbr, G.cnt, s.mass, P.h,
+                             KERNEL_NAMES[P.kernel], self.p_b, P.rest_density, W.ds, W.g,
+                             self.dphi, G.per, a, self._a_b)
+
+    def transport_drift(self, dt: float):
+        """With a transport velocity: move the particles on by ``dt (v~ - v)`` after the
+        integrator's drift, ``v~ - v = dt/2 a_b`` (``transport``)."""
+        if self.p_b > 0.0:
+            transport_drift(self.state.x, self._a_b, dt, self.dv_transport)
 
     @property
     def wall_p(self):

@@ -2,7 +2,7 @@
 
 A checkpoint holds what the next step reads: the particle arrays (in their current, reordered
 order, so the neighbour lists and parallel sums come out the same), time, step count and the last
-step size, the Leapfrog's previous acceleration, the positions kept neighbour lists were
+step size, the Leapfrog's previous acceleration (and a transport velocity's ``v~ - v``), the positions kept neighbour lists were
 built at (``fluid.neighbor_skin``: the resumed run rebuilds the same lists from them), the poses and velocities of kinematic colliders
 and dynamic bodies, the escape count, and the run's bookkeeping (next recording frame, density
 error sums), and the emitters' and sinks' book (their layers and counts: the particle count
@@ -53,6 +53,8 @@ def _contents(sim, extra: dict | None = None) -> tuple[dict, dict]:
     x_built = sim.fluid.kept_lists_at()
     if x_built is not None:
         arrays["x_built"] = x_built
+    if sim.fluid.dv_transport.shape[0]:  # a transport velocity's v~ - v (``fluid.transport``)
+        arrays["v_transport"] = sim.fluid.dv_transport
     return meta, arrays
 
 
@@ -65,6 +67,8 @@ def _apply(sim, meta: dict, arrays: dict):
     for k in PARTICLE_ARRAYS:
         getattr(s, k)[:] = arrays[k]
     sim.fluid.a_prev[:] = arrays["a_prev"]
+    if "v_transport" in arrays and arrays["v_transport"].shape == sim.fluid.dv_transport.shape:
+        sim.fluid.dv_transport[:] = arrays["v_transport"]
     s.t, s.steps, s.dt_prev = float(meta["t"]), int(meta["steps"]), float(meta["dt_prev"])
     sim.escaped = int(meta["escaped"])
     sim.fluid.substep_warned = bool(meta["substep_warned"])

@@ -263,11 +263,10 @@ def cmd_bench(a) -> int:
 
 
 def cmd_validate(a) -> int:
-    from .validate import CASES, EXTRA_CASES, run_cases
+    from .validate import CASES, run_cases
     for c in a.cases:
-        if c not in CASES + EXTRA_CASES:
-            raise UsageError(f"unknown validation case {c!r}; choose from "
-                             f"{', '.join(CASES + EXTRA_CASES)}")
+        if c not in CASES:
+            raise UsageError(f"unknown validation case {c!r}; choose from {', '.join(CASES)}")
     if a.plot:
         os.makedirs(a.plot, exist_ok=True)
     result = run_cases(a.cases or list(CASES), plot_dir=a.plot, full=a.full,
@@ -348,7 +347,7 @@ def build_parser():
     b.add_argument("--quick", action="store_true")
     b.add_argument("--json", action="store_true")
     v = sub.add_parser("validate", help="physics checks against references")
-    v.add_argument("cases", nargs="*", help="cases to run (default: all but taylor-green)")
+    v.add_argument("cases", nargs="*", help="cases to run (default: all)")
     v.add_argument("--preset", action="append", choices=["seed", "wcsph", "dfsph"])
     v.add_argument("--full", action="store_true", help="full resolution (slow)")
     v.add_argument("--json", action="store_true")

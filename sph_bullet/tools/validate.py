@@ -18,9 +18,10 @@
   reference with its source lines), L2 error relative to the peak, at 10 and 20 layers across
   (``--full``: 40), and the observed order of convergence.
 - ``taylor-green``: the 2D Taylor-Green vortex at Re = 100 in a slab periodic on all three
-  axes: the kinetic energy's decay rate over 0-1 s against the exact ``2 b = -16 pi^2 / Re``
-  (``tests/data/taylor_green_2d_exact_Re100.csv``), at 25 and 50 particles per period
-  (``--full``: 100); not in the default cases (its 5% aim is not met: docs/validation.md).
+  axes (wcsph with the transport velocity, from a relaxed start): the kinetic energy's decay
+  rate over 0-1 s against the exact ``2 b = -16 pi^2 / Re``
+  (``tests/data/taylor_green_2d_exact_Re100.csv``), and the largest deviation of ``E(t)`` from
+  the exact, at 25 and 50 particles per period (``--full``: 100).
 - ``mass``: particle count and total mass over a run, exactly conserved.
 - ``stress``: the stability cases of ``stress.py`` (``--full`` adds the 20,000-step run).
 
@@ -42,9 +43,8 @@ from ..world.parts import PROJECT, URDF_DIR
 DATA = os.path.join(PROJECT, "tests", "data")
 URDF = URDF_DIR
 G = 9.81
-CASES = ("hydrostatic", "still-water", "dam-break", "spheric2", "poiseuille", "couette", "mass",
-         "stress")
-EXTRA_CASES = ("taylor-green",)  # by name only (``validate taylor-green``)
+CASES = ("hydrostatic", "still-water", "dam-break", "spheric2", "poiseuille", "couette",
+         "taylor-green", "mass", "stress")
 TOL_DENSITY = {"seed": None, "wcsph": 0.01, "dfsph": 0.002}
 TOL_PRESSURE = {"seed": None, "wcsph": 0.02, "dfsph": 0.02}
 TOL_FRONT = {"seed": None, "wcsph": 0.2, "dfsph": 0.2}
@@ -323,24 +323,63 @@ def channel(case="poiseuille", layers=(10, 20), preset="wcsph"):
             "series": profiles, "reference": (z, u_ref)}
 
 
+# the Taylor-Green case's fluid (wcsph): the transport velocity at Adami et al.'s background
+# pressure with the Wendland kernel (support 3 s); measured 2026-12-25: the decay rate within
+# 1.0% / 0.03% at 25 / 50 per period; the cubic spline at 2 s 7.4% at 25, at 3 s 1.5% (its
+# gradient pairs particles at that many neighbours: the relaxed density spread 1.5% against
+# 0.3%); without the transport velocity 5.4x / 3.6x the exact rate
+TAYLOR_GREEN_FLUID = {"wcsph": {"kernel": "wendland", "transport_velocity": 1.0}}
+# its start: the lattice jittered by up to JITTER spacings (a fixed seed) and relaxed at rest
+# for RELAX s, so that the vortex starts from an arrangement the transport velocity keeps (from
+# the cubic lattice itself, which the vortex shears into a glass, the energy rose 4-8% at
+# t = 0.2 s and the rate was 2.5% off at 25 per period)
+TAYLOR_GREEN_JITTER = 0.2
+TAYLOR_GREEN_RELAX = 0.5
+
+
+def relax_at_rest(sim, duration: float, jitter: float = 0.0, seed: int = 0):
+    """Jitter the particles by up to ``jitter`` spacings on each axis (uniform, ``seed``) and
+    step ``sim`` for ``duration`` s with the velocities zeroed after each step, so that the
+    solver's own forces (and a transport velocity's background pressure) settle the
+    arrangement; then time, step count and the Leapfrog's memory start again from zero.
+    For periodic or closed domains (the jitter may put particles outside an open one)."""
+    s, f = sim.state, sim.fluid
+    if jitter > 0.0:
+        rng = np.random.default_rng(seed)
+        s.x += jitter * sim.params.spacing * rng.uniform(-1.0, 1.0, s.x.shape)
+        f.neighbors(rebuild=True)  # the jittered positions' lists (periodic: wrapped there)
+    while s.t < duration - 1e-12:
+        sim.step(duration - s.t)
+        s.v[:] = 0.0
+    s.a[:] = 0.0
+    f.a_prev[:] = 0.0
+    f.dv_transport[:] = 0.0
+    s.t, s.steps, s.dt_prev = 0.0, 0, 0.0
+
+
 def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0, **fluid):
     """The 2D Taylor-Green vortex, ``u = -U cos(2 pi x) sin(2 pi y)``, ``v = U sin(2 pi x)
     cos(2 pi y)`` (L = 1 m, U = 1 m/s, nu = U L / Re), in a slab periodic on all three axes
-    (3 support radii thick), Morris viscosity, c0 = 10 U as PySPH's example: (t, E(t) / E(0),
-    the fitted decay rate of E, the simulation). ``fluid``: other keys; with the continuity
-    density the density starts as the Tait density of the vortex's pressure,
-    ``p = -rho0 U^2 / 4 (cos(4 pi x) + cos(4 pi y))``."""
+    (3 support radii thick), Morris viscosity, c0 = 10 U as PySPH's example, the preset's
+    ``TAYLOR_GREEN_FLUID`` (wcsph: the transport velocity, Wendland), from a relaxed start
+    (``relax_at_rest``, ``TAYLOR_GREEN_JITTER``): (t, E(t) / E(0), the fitted decay rate of
+    E, the simulation). ``fluid``: other keys; with the continuity density the density starts
+    as the Tait density of the vortex's pressure, ``p = -rho0 U^2 / 4 (cos(4 pi x) + cos(4 pi
+    y))``."""
     U, L, rho0 = 1.0, 1.0, 1000.0
     dx = L / per_period
+    keys = dict(TAYLOR_GREEN_FLUID.get(preset, {}))
+    keys.update(fluid)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         P = FluidParams.from_preset(preset, spacing=dx, height=L, viscosity_model="morris",
                                     viscosity=U * L / Re * rho0, alpha=0.0, sound_speed=10 * U,
-                                    clamp_negative_pressure=False, **fluid)
+                                    clamp_negative_pressure=False, **keys)
     lz = math.ceil(3.0 * P.h * (1.0 + P.neighbor_skin) / dx) * dx
     lo, hi = (0.0, 0.0, 0.0), (L, L, lz)
     sim = Simulation(P, [(lo, hi)], gravity=(0.0, 0.0, 0.0), domain=(lo, hi),
                      periodic=(True, True, True))
+    relax_at_rest(sim, TAYLOR_GREEN_RELAX, TAYLOR_GREEN_JITTER, seed=per_period)
     x, y = sim.state.x[:, 0], sim.state.x[:, 1]
     k = 2.0 * math.pi / L
     sim.state.v[:, 0] = -U * np.cos(k * x) * np.sin(k * y)
@@ -362,15 +401,18 @@ def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0, **flu
 
 def taylor_green(preset="wcsph", resolutions=(25, 50), Re=100.0):
     """The Taylor-Green vortex's kinetic-energy decay rate against the exact ``-16 pi^2 / Re``
-    at each resolution (particles per period); the metric is the finest's relative error."""
+    at each resolution (particles per period); the metric is the finest's relative error. Also
+    the largest relative deviation of ``E(t) / E(0)`` from ``exp(-16 pi^2 t / Re)`` over the
+    run (``energy_errors``) and the observed orders of both."""
     t0 = time.perf_counter()
     exact = -16.0 * math.pi ** 2 / Re
     _, ref = read_csv("taylor_green_2d_exact_Re100.csv")
-    errors, rates, series, n, steps = [], [], [], 0, 0
+    errors, rates, series, n, steps, e_err = [], [], [], 0, 0, []
     for m in resolutions:
         T, E, rate, sim = taylor_green_decay(preset, m, Re=Re)
         rates.append(rate)
         errors.append(abs(rate / exact - 1.0))
+        e_err.append(float(np.max(np.abs(E / np.exp(exact * T) - 1.0))))
         series.append((T, E))
         n, steps = sim.state.n, sim.state.steps
         sim.close()
@@ -379,7 +421,9 @@ def taylor_green(preset="wcsph", resolutions=(25, 50), Re=100.0):
             "metric": "kinetic energy decay rate, relative error", "value": value,
             "tolerance": TOL_TAYLOR_GREEN, "rates": {str(m): r for m, r in zip(resolutions, rates)},
             "exact_rate": exact, "errors": {str(m): e for m, e in zip(resolutions, errors)},
-            "order": _orders([1.0 / m for m in resolutions], errors), "particles": n,
+            "order": _orders([1.0 / m for m in resolutions], errors),
+            "energy_errors": {str(m): e for m, e in zip(resolutions, e_err)},
+            "energy_order": _orders([1.0 / m for m in resolutions], e_err), "particles": n,
             "steps": steps, "wall_time": time.perf_counter() - t0,
             "passed": bool(value <= TOL_TAYLOR_GREEN), "series": series,
             "reference": (ref[:, 0], ref[:, 2] / ref[0, 2])}
@@ -425,21 +469,34 @@ def _plot(res, plot_dir):
         axes[0, 0].legend(fontsize=8)
         fig.suptitle(f"SPHERIC test 2 ({res['preset']}): mean probe RMS "
                      f"{res['value'] * 100:.2f} cm", fontsize=10)
-    elif res["case"] in ("poiseuille", "couette", "taylor-green"):
+    elif res["case"] == "taylor-green":
+        fig, (ax, dev) = plt.subplots(1, 2, figsize=(10, 4))
+        a, b = res["reference"]
+        t_end = max(T[-1] for T, _ in res["series"])
+        ax.plot(a[a <= t_end + 1e-9], b[a <= t_end + 1e-9], "k-", label="exact")
+        for (T, E), m in zip(res["series"], res["errors"]):
+            label = f"{m} per period: rate error {res['errors'][m]:.2%}"
+            ax.plot(T, E, ".-", ms=4, label=label)
+            dev.plot(T, 100.0 * (E / np.exp(res["exact_rate"] * T) - 1.0), ".-", ms=4,
+                     label=f"{m} per period")
+        ax.set_yscale("log")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("E(t) / E(0)")
+        ax.legend(fontsize=8)
+        ax.set_title(f"Taylor-Green, Re = 100 ({res['preset']})", fontsize=9)
+        dev.axhline(0.0, color="k", lw=0.8)
+        dev.set_xlabel("t (s)")
+        dev.set_ylabel("E / E_exact - 1 (%)")
+        dev.legend(fontsize=8)
+        dev.set_title("deviation from the exact decay", fontsize=9)
+    elif res["case"] in ("poiseuille", "couette"):
         fig, ax = plt.subplots(figsize=(6, 4))
-        tg = res["case"] == "taylor-green"
         for (a, b), m in zip(res["series"], res["errors"]):
-            ax.plot(a, b, ".-", ms=4, label=f"{m} {'per period' if tg else 'layers'}: "
-                                          f"error {res['errors'][m]:.3g}")
+            ax.plot(a, b, ".-", ms=4, label=f"{m} layers: error {res['errors'][m]:.3g}")
         a, b = res["reference"]
         ax.plot(a, b, "k-", label="exact")
-        if tg:
-            ax.set_yscale("log")
-            ax.set_xlabel("t (s)")
-            ax.set_ylabel("E(t) / E(0)")
-        else:
-            ax.set_xlabel("z / W")
-            ax.set_ylabel("u / V")
+        ax.set_xlabel("z / W")
+        ax.set_ylabel("u / V")
         ax.set_title(f"{res['case']} ({res['preset']}): {res['metric']} = {res['value']:.3g}",
                      fontsize=9)
         ax.legend(fontsize=8)
