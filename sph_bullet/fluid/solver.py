@@ -244,11 +244,16 @@ class FluidSolver:
         self._fresh = False
         self._pair_sums = False  # they were of the positions before the step
         s = self.state
-        if self.grid.periodic:  # through a periodic face: in at the opposite one
-            wrap(s.x, self._lo, self.grid.per)
+        self.wrap_positions()
         s.dt_prev = dt
         s.t += dt
         s.steps += 1
+
+    def wrap_positions(self):
+        """In a periodic domain, put positions that left through a periodic face back in at
+        the opposite one (``periodic.wrap``); nothing in an open one."""
+        if self.grid.periodic:
+            wrap(self.state.x, self._lo, self.grid.per)
 
     def neighbors(self, rebuild: bool = False):
         """Reorder the particles into cell order and build the neighbour lists; with a skin

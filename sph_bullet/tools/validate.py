@@ -347,7 +347,8 @@ def relax_at_rest(sim, duration: float, jitter: float = 0.0, seed: int = 0):
     if jitter > 0.0:
         rng = np.random.default_rng(seed)
         s.x += jitter * sim.params.spacing * rng.uniform(-1.0, 1.0, s.x.shape)
-        f.neighbors(rebuild=True)  # the jittered positions' lists (periodic: wrapped there)
+        f.wrap_positions()
+        f.neighbors(rebuild=True)  # the jittered positions' lists
     while s.t < duration - 1e-12:
         sim.step(duration - s.t)
         s.v[:] = 0.0
