@@ -147,6 +147,7 @@ def test_bad_transport_velocity_keys(kw, match):
         FluidParams.from_preset(kw.pop("preset", "wcsph"), **kw)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_scene_file_sets_the_transport_velocity_and_a_checkpoint_keeps_it(tmp_path):
     """``[fluid] transport_velocity`` from a scene file: the solver's background pressure is
     rho0 c0^2 times it, the particles move otherwise than without it, and a run resumed from
@@ -196,3 +197,19 @@ max = [0.2, 0.2, 0.2]
         np.testing.assert_array_equal(runs[0], runs[1])
         xs.append(runs[0])
     assert np.abs(xs[1] - xs[0]).max() > 1e-6
+
+
+def test_a_free_surface_warns_and_its_particles_are_not_pushed_out():
+    """The transport velocity in a tank with a free surface (issue 33's tank at 20 mm, its
+    first second): a warning names the key, and the free surface's particles, which the
+    background pressure would push out (1,472 of 6,000 escaped by 1.5 s without the ramp,
+    640 by 0.5 s), stay in the tank (measured 2026-12-25: none escaped)."""
+    from sph_bullet.tools.validate import _tank_sim
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sim = _tank_sim("wcsph", 0.02, (0.4, 0.4), 0.3, 0.4, transport_velocity=1.0)
+    sim.settle = 0.5
+    with pytest.warns(RuntimeWarning, match="fluid.transport_velocity: .* free surface"):
+        sim.run(1.0)
+    assert sim.escaped == 0 and sim.fluid.transport_warned
+    sim.close()

@@ -222,7 +222,8 @@ class FluidParams:
                        extra stress of the difference. 0 (default): off; in [0, 10]; 1 is
                        Adami et al.'s ``p_b``. For confined flows without a free surface
                        (periodic boxes, filled channels: at a free surface it pushes the
-                       particles out); with the summation density. Measured 2026-12-25, the
+                       particles out, and the solver warns; ``fluid/transport.py``); with the
+                       summation density. Measured 2026-12-25, the
                        Taylor-Green vortex at Re = 100 (Wendland kernel, a relaxed start): the
                        energy's decay rate within 1.0% / 0.03% of the exact at 25 / 50
                        particles per period, 5.4x / 3.6x the exact without it

@@ -26,7 +26,12 @@ the factor 1). The shift a step, ``dt^2/2 a_b``, is a diffusion of the particles
 concentration of coefficient about ``p_b dt^2 / rho0``, a few hundredths of ``h^2`` at the
 acoustic step. It is for confined flows (periodic boxes, filled channels): at a free surface
 the missing neighbours read as a sparse region, and the background pressure pushes the
-surface's particles out.
+surface's particles out. As particle shifting does (``shifting``), ``a_b`` is left out where
+``rho_i / rho0 <= C_FREE`` and ramped in up to ``C_BULK`` (a confined flow's particles are all
+above it), which keeps a free surface's water in but not at rest (measured 2026-12-25, issue
+33's 0.4 m tank at 20 mm, wcsph's defaults: 1,472 of 6,000 particles escaped by 1.5 s without
+the ramp, none with it, but 180 mm/s rms after 2 s against 29 without the transport velocity);
+``FluidSolver`` warns once when a step with it has such particles (``free_surface_count``).
 
 Measured 2026-12-25 on the Taylor-Green vortex at Re = 100 (``validate taylor-green``, Wendland
 kernel, a relaxed start): the kinetic energy's decay rate within 1.0% of the exact at 25
@@ -39,6 +44,7 @@ from numba import njit, prange
 
 from .kernels import accurate_dwdr, pair_r, table_lookup
 from .periodic import nearest
+from .shifting import C_BULK, C_FREE
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -74,13 +80,15 @@ def transport_forces(x, v, rho, dv_t, nbr, cnt, m, h, kind, p_b, rho0, wall_d, w
             ax += si * v[i, 0] + sj * v[j, 0]
             ay += si * v[i, 1] + sj * v[j, 1]
             az += si * v[i, 2] + sj * v[j, 2]
-        bx *= p_b
-        by *= p_b
-        bz *= p_b
+        c = ri / rho0  # a free surface's particles are not pushed (module doc)
+        w = 0.0 if c <= C_FREE else min((c - C_FREE) / (C_BULK - C_FREE), 1.0)
+        bx *= p_b * w
+        by *= p_b * w
+        bz *= p_b * w
         for c in range(wall_d.shape[0]):
             d = wall_d[c, i]
             if d < h:
-                s = -2.0 * p_b * qi * rho0 * table_lookup(dphi, d, h)
+                s = -2.0 * p_b * w * qi * rho0 * table_lookup(dphi, d, h)
                 bx += s * wall_n[c, i, 0]
                 by += s * wall_n[c, i, 1]
                 bz += s * wall_n[c, i, 2]
@@ -101,3 +109,14 @@ def transport_drift(x, a_b, dt, dv_t):
             w = 0.5 * dt * a_b[i, d]
             dv_t[i, d] = w
             x[i, d] += dt * w
+
+
+@njit(parallel=True, cache=True)
+def free_surface_count(rho, rho0, c_free):
+    """How many particles have ``rho_i / rho0 <= c_free`` (a free surface's, for the
+    transport velocity's warning)."""
+    k = 0
+    for i in prange(rho.shape[0]):
+        if rho[i] <= c_free * rho0:
+            k += 1
+    return k

@@ -341,7 +341,8 @@ def relax_at_rest(sim, duration: float, jitter: float = 0.0, seed: int = 0):
     """Jitter the particles by up to ``jitter`` spacings on each axis (uniform, ``seed``) and
     step ``sim`` for ``duration`` s with the velocities zeroed after each step, so that the
     solver's own forces (and a transport velocity's background pressure) settle the
-    arrangement; then time, step count and the Leapfrog's memory start again from zero.
+    arrangement; then time, step count and the Leapfrog's memory start again from zero (and a
+    transport velocity's warning of a free surface, which the jitter's sparse spots raise).
     For periodic or closed domains (the jitter may put particles outside an open one)."""
     s, f = sim.state, sim.fluid
     if jitter > 0.0:
@@ -349,9 +350,12 @@ def relax_at_rest(sim, duration: float, jitter: float = 0.0, seed: int = 0):
         s.x += jitter * sim.params.spacing * rng.uniform(-1.0, 1.0, s.x.shape)
         f.wrap_positions()
         f.neighbors(rebuild=True)  # the jittered positions' lists
-    while s.t < duration - 1e-12:
-        sim.step(duration - s.t)
-        s.v[:] = 0.0
+    with warnings.catch_warnings():  # a jittered lattice's sparse spots read as a surface's
+        warnings.simplefilter("ignore", RuntimeWarning)
+        while s.t < duration - 1e-12:
+            sim.step(duration - s.t)
+            s.v[:] = 0.0
+    f.transport_warned = False
     s.a[:] = 0.0
     f.a_prev[:] = 0.0
     f.dv_transport[:] = 0.0
