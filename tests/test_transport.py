@@ -99,8 +99,8 @@ def test_the_background_pressure_vanishes_on_a_lattice_and_pushes_from_crowding(
 def test_the_taylor_green_vortex_decays_at_its_exact_rate():
     """Issue 33.3 at 25 particles per period (``validate taylor-green``'s coarser run): the
     kinetic energy's decay rate within 5% of -16 pi^2 / Re and E(t) within 5% of the exact
-    throughout (measured 2026-12-25: 1.0% and 3.1%; 5.4x the rate without the transport
-    velocity)."""
+    throughout (measured 2026-12-25: 1.0% and 3.1%; 1.20x the rate without the transport
+    velocity from the same start)."""
     from sph_bullet.tools.validate import taylor_green
     r = taylor_green("wcsph", (25,))
     assert r["passed"] and r["value"] < 0.05, r["value"]

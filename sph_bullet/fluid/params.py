@@ -226,7 +226,7 @@ class FluidParams:
                        summation density. Measured 2026-12-25, the
                        Taylor-Green vortex at Re = 100 (Wendland kernel, a relaxed start): the
                        energy's decay rate within 1.0% / 0.03% of the exact at 25 / 50
-                       particles per period, 5.4x / 3.6x the exact without it
+                       particles per period; without it 1.20x the exact at 25 (the same start)
     wall_slip          "free" (default): walls exert no tangential viscous force; "no-slip": the
                        walls add the laminar viscosity of ``viscosity`` against ghosts moving at
                        2 v_wall - v_i (Adami, Hu & Adams 2012), whatever ``viscosity_model`` the

@@ -35,7 +35,7 @@ the ramp, none with it, but 180 mm/s rms after 2 s against 29 without the transp
 
 Measured 2026-12-25 on the Taylor-Green vortex at Re = 100 (``validate taylor-green``, Wendland
 kernel, a relaxed start): the kinetic energy's decay rate within 1.0% of the exact at 25
-particles per period and 0.03% at 50, against 5.4x and 3.6x the exact without it
+particles per period and 0.03% at 50; without it 1.20x the exact at 25 (the same start)
 (docs/validation.md, "Viscous flows").
 """
 from __future__ import annotations

@@ -325,14 +325,15 @@ def channel(case="poiseuille", layers=(10, 20), preset="wcsph"):
 
 # the Taylor-Green case's fluid (wcsph): the transport velocity at Adami et al.'s background
 # pressure with the Wendland kernel (support 3 s); measured 2026-12-25: the decay rate within
-# 1.0% / 0.03% at 25 / 50 per period; the cubic spline at 2 s 7.4% at 25, at 3 s 1.5% (its
+# 1.0% / 0.03% at 25 / 50 per period; the cubic spline at 2 s 6.4% at 25, at 3 s 1.4% (its
 # gradient pairs particles at that many neighbours: the relaxed density spread 1.5% against
-# 0.3%); without the transport velocity 5.4x / 3.6x the exact rate
+# 0.3%); without the transport velocity 1.20x (relaxed), and 5.4x / 3.6x the exact rate with
+# the cubic spline from the lattice
 TAYLOR_GREEN_FLUID = {"wcsph": {"kernel": "wendland", "transport_velocity": 1.0}}
 # its start: the lattice jittered by up to JITTER spacings (a fixed seed) and relaxed at rest
 # for RELAX s, so that the vortex starts from an arrangement the transport velocity keeps (from
-# the cubic lattice itself, which the vortex shears into a glass, the energy rose 4-8% at
-# t = 0.2 s and the rate was 2.5% off at 25 per period)
+# the lattice itself, which the vortex shears into a glass, the rate is 1.19x the exact at 25
+# per period, and with the cubic spline at 3 s the energy rose 4.5% above the exact at t = 0.2 s)
 TAYLOR_GREEN_JITTER = 0.2
 TAYLOR_GREEN_RELAX = 0.5
 
