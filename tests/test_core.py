@@ -412,14 +412,15 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
 
 
 
-@pytest.mark.parametrize("kernel", ["cubic", "wendland"])
-def test_dfsph_first_pass_is_compiled_for_the_scenes_kernel(kernel):
-    """``first_pass`` picks the pass compiled for the scene's kernel (the kernel is a constant
-    of the compiled code, KERNEL_CONSTANT): its density is the summation density with that
-    kernel, on full and half lists, and the other kernel's pass gives another density."""
+def test_dfsph_first_pass_is_compiled_for_the_cubic_spline():
+    """``first_pass`` is the pass compiled for the cubic spline (the kernel a constant of the
+    compiled code, KERNEL_CONSTANT), the one kernel dfsph takes: its density is the summation
+    density on full and half lists; another kernel is a ValueError, and dfsph's parameters
+    refuse the Wendland kernel and supports over 2 spacings (``params`` DFSPH_SUPPORT: its
+    solves run away there)."""
     from sph_bullet.fluid.dfsph import first_pass
-    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps(kernel=kernel)
-    assert kind == KERNEL_NAMES[kernel]
+    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
+    assert kind == KERNEL_NAMES["cubic"]
     rho_ref = np.zeros(n)
     summation_density(s.x, f.grid.nbr, f.grid.cnt, s.mass, P.h, f.dens_kind, P.rest_density,
                       w.ds, f.phi, OPEN, rho_ref)
@@ -443,9 +444,16 @@ def test_dfsph_first_pass_is_compiled_for_the_scenes_kernel(kernel):
 
     for half in (False, True):
         assert np.abs(density(kind, half) - rho_ref).max() < 1e-9 * P.rest_density
-    other = KERNEL_NAMES["wendland" if kernel == "cubic" else "cubic"]
-    assert np.abs(density(other, False) - rho_ref).max() > 1.0
+    with pytest.raises(ValueError, match="cubic spline only"):
+        first_pass(KERNEL_NAMES["wendland"], False)
     sim.close()
+    with pytest.raises(ConfigError, match="fluid.kernel: dfsph takes the cubic spline"):
+        FluidParams.from_preset("dfsph", kernel="wendland")
+    with pytest.raises(ConfigError, match="fluid.smoothing_length: dfsph's support may be at "
+                                          "most 2 spacings.*2.2 spacings"):
+        FluidParams.from_preset("dfsph", spacing=0.01, smoothing_length=0.022)
+    FluidParams.from_preset("dfsph", spacing=0.01, smoothing_length=0.018)  # smaller: held
+
 
 @pytest.mark.parametrize("model", ["artificial", "laminar"])
 def test_dfsph_force_pass_from_the_pair_cache_equals_the_wcsph_pass(model):

@@ -63,7 +63,7 @@ from numba import njit, prange
 from .shifting import C_BULK, C_FREE, MAX_SHIFT, shift, shift_coefficient
 from .forces import VISC_MODEL, force_pass, viscosity_coefficients
 from .periodic import OPEN, nearest
-from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, KERNEL_WENDLAND, accurate_dwdr, accurate_w,
+from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, accurate_dwdr, accurate_w,
                       pair_r, row3, table_lookup)
 
 
@@ -462,21 +462,22 @@ def _first_passes(KIND):
 
 # KERNEL_CONSTANT: the first pass is the step's one pair pass that evaluates the kernel, and
 # with the kernel's choice a runtime argument the vectorised pair loop computed both kernels and
-# selected one. Compiled once per kernel, with the choice a constant: the peer dam break's first
+# selected one. Compiled with the kernel's choice a constant: the peer dam break's first
 # pass at t = 0.35 s 13.6 -> 12.5 ms (best of 41, alternating in one process), the same sums to
 # round-off. (``numba.literally`` gave the same code but a 14 ms dispatch at every call; a
 # kernel function passed as an argument is not cached.) Module attributes, so that
 # ``first_pass`` reads them at each call (``benchmarks/peer_kernels.py`` wraps them).
+# dfsph takes the cubic spline only (``params`` DFSPH_SUPPORT: with Wendland its solves run away).
 dfsph_begin_cubic, dfsph_begin_half_cubic = _first_passes(KERNEL_CUBIC)
-dfsph_begin_wendland, dfsph_begin_half_wendland = _first_passes(KERNEL_WENDLAND)
 
 
 def first_pass(kind: int, half: bool):
     """The first pass (``dfsph_begin``, or ``dfsph_begin_half`` for half lists) compiled for
-    kernel ``kind``; called as ``dfsph_begin(x, v, nbr, cnt, m, vol, h, rho0, ...)``, without
-    the kind."""
-    if kind == KERNEL_WENDLAND:
-        return dfsph_begin_half_wendland if half else dfsph_begin_wendland
+    kernel ``kind``, the cubic spline (the one dfsph takes); called as ``dfsph_begin(x, v,
+    nbr, cnt, m, vol, h, rho0, ...)``, without the kind."""
+    if kind != KERNEL_CUBIC:
+        raise ValueError(f"dfsph's first pass is compiled for the cubic spline only (kernel "
+                         f"{KERNEL_CUBIC}), got kernel {kind}")
     return dfsph_begin_half_cubic if half else dfsph_begin_cubic
 
 

@@ -13,7 +13,8 @@ Presets
            ``B = rho0 c0^2 / gamma`` (Becker & Teschner 2007; Monaghan 1994), cubic-spline or
            Wendland kernel, artificial (Monaghan 1992) or laminar (Morris 1997) viscosity,
            CFL-adaptive step.
-``dfsph``  divergence-free SPH (Bender & Koschier 2015): implicit density and divergence solves.
+``dfsph``  divergence-free SPH (Bender & Koschier 2015): implicit density and divergence solves;
+           the cubic spline at a support of at most 2 spacings (DFSPH_SUPPORT).
 """
 from __future__ import annotations
 
@@ -30,6 +31,16 @@ MIN_ALPHA = 0.05
 # the walls' artificial viscosity where the fluid has none and its density is the continuity's
 # (FluidParams.wall_alpha)
 CONTINUITY_WALL_ALPHA = 0.5
+# DFSPH_SUPPORT: dfsph's density and divergence solves are Jacobi iterations on DFSPH's diagonal
+# (Bender & Koschier 2015), which hold for the cubic spline at its support of 2 spacings (as
+# SPlisHSPlasH's 4 r) and run away at larger supports or with the Wendland kernel. Measured
+# 2026-12-25, the hydrostatic tank at 12.5 mm (0.25 m square, 0.15 m deep, 4,800 particles,
+# gravity ramped in, 1 s): cubic at 1.8 and 2 spacings at rest (fastest particle 0.03 and
+# 0.05 m/s, none escaped); at 2.2 spacings 2.5 m/s and one escaped, at 2.4 4.3 m/s; Wendland at
+# 3 spacings 1,467 escaped, at 2 spacings 774. In a periodic box the error's fastest mode grows
+# 2.2x an iteration at 2.2 spacings, 3.2x at 2.5, 5.8x at 3 (1.6x at 2: a closed box's
+# compression cannot be met at all: docs/validation.md, "Viscous flows")
+DFSPH_MAX_SUPPORT = 2.0
 INTEGRATORS = ("euler", "leapfrog")
 KERNELS = ("poly6", "cubic", "wendland")
 VISCOSITY_MODELS = ("kelager", "artificial", "laminar", "morris")
@@ -91,7 +102,8 @@ class FluidParams:
     presets: build the new preset's parameters instead).
 
     spacing            initial particle spacing s, m (particle radius = s/2)
-    smoothing_length   kernel support radius h, m (0: derived, 2 s, or 3 s for Wendland)
+    smoothing_length   kernel support radius h, m (0: derived, 2 s, or 3 s for Wendland); dfsph
+                       at most 2 s (``DFSPH_MAX_SUPPORT``: its solves run away above)
     rest_density       rho0, kg/m^3
     gas_constant       k of the linear EOS (seed), Pa m^3/kg
     sound_speed        c0 of the Tait EOS, m/s (0: 10 x sqrt(2 g H) for fluid height H)
@@ -376,6 +388,13 @@ class FluidParams:
         h = self.smoothing_length or (3.0 if self.kernel == "wendland" else 2.0) * self.spacing
         if h < self.spacing:
             bad("smoothing_length", f"{h} is smaller than the spacing {self.spacing}")
+        if self.preset == "dfsph" and self.kernel != "cubic":
+            bad("kernel", f"dfsph takes the cubic spline: with {self.kernel!r} its solves run "
+                f"away (DFSPH_SUPPORT), got kernel {self.kernel!r}")
+        if self.preset == "dfsph" and h > DFSPH_MAX_SUPPORT * self.spacing * (1.0 + 1e-9):
+            bad("smoothing_length", f"dfsph's support may be at most {DFSPH_MAX_SUPPORT:g} "
+                f"spacings (above, its solves run away: DFSPH_SUPPORT), got {h:g} m = "
+                f"{h / self.spacing:.3g} spacings")
         v_fall = math.sqrt(2.0 * self.gravity * max(self.height, self.spacing))
         c0 = self.sound_speed or 10.0 * v_fall
         stiffness = (self.gas_constant if self.preset == "seed"
