@@ -2,7 +2,7 @@
 momentum corrected for the difference (wcsph, ``fluid.transport_velocity``).
 
 Adami, Hu & Adams 2013, "A transport-velocity formulation for smoothed particle hydrodynamics",
-J. Comput. Phys. 241, 292-307 (eqs. 6-8 and 13-14 in this code's symmetric form, equal masses):
+J. Comput. Phys. 241, 292-307, in this code's symmetric form for equal masses:
 the particles move with ``v~ = v + dt/2 a_b``, where the background pressure ``p_b`` (a
 constant) is put through the pressure gradient alone::
 
