@@ -34,6 +34,16 @@ MAX_SHIFT = 0.05  # of h, per step
 D_MAX = 0.02  # of h^2: the explicit diffusion's stability (module doc)
 
 
+@njit(cache=True, inline="always")
+def surface_weight(c, c_free, c_bulk):
+    """The share of its shift (or of the transport velocity's push, ``transport``) a particle
+    of concentration ``c`` takes: 0 at or below ``c_free`` (a free surface's), ramping to 1 at
+    ``c_bulk``."""
+    if c <= c_free:
+        return 0.0
+    return min((c - c_free) / (c_bulk - c_free), 1.0)
+
+
 def shift_coefficient(A: float, h: float, v, dt: float) -> float:
     """``D = min(A h U dt, D_MAX h^2)`` (m^2) with U the fastest of the velocities ``v``
     (``integrate.max_norms``, whose second norm is of ``v`` again here)."""
@@ -45,10 +55,10 @@ def shift(x, grad_c, c, D, cap, c_free, c_bulk):
     """``x_i -= w_i D grad_c_i`` (in place), with ``w_i`` the ramp of ``c_i`` from ``c_free``
     (0) to ``c_bulk`` (1) and the shift's length capped at ``cap`` (m)."""
     for i in prange(x.shape[0]):
-        ci = c[i]
-        if ci <= c_free:
+        w = surface_weight(c[i], c_free, c_bulk)
+        if w == 0.0:
             continue
-        w = min((ci - c_free) / (c_bulk - c_free), 1.0) * D
+        w *= D
         dx = -w * grad_c[i, 0]
         dy = -w * grad_c[i, 1]
         dz = -w * grad_c[i, 2]

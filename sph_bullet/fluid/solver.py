@@ -41,7 +41,7 @@ from .periodic import period, wrap
 from .state import FluidState
 from .timers import PhaseTimer
 from .shifting import C_FREE
-from .transport import free_surface_count, transport_drift, transport_forces
+from .transport import transport_drift, transport_forces
 from .walls import WallData
 
 
@@ -421,19 +421,17 @@ class FluidSolver:
         ``a`` and keep the background pressure's (``_a_b``) for ``transport_drift``."""
         if self.p_b > 0.0:
             P, s, G, W = self.params, self.state, self.grid, self.walls
-            if not self.transport_warned:
-                k = free_surface_count(s.rho, P.rest_density, C_FREE)
-                if k:
-                    self.transport_warned = True
-                    warnings.warn(
-                        f"fluid.transport_velocity: {k} of {s.n} particles have a free "
-                        f"surface's density (at most {C_FREE:g} rho0); the transport velocity "
-                        f"is for confined flows: it leaves them out, but water with a free "
-                        f"surface does not come to rest with it (docs/method.md, \"Transport "
-                        f"velocity\")", RuntimeWarning, stacklevel=2)
-            transport_forces(s.x, s.v, s.rho, self.dv_transport, G.nbr, G.cnt, s.mass, P.h,
-                             KERNEL_NAMES[P.kernel], self.p_b, P.rest_density, W.ds, W.g,
-                             self.dphi, G.per, a, self._a_b)
+            k = transport_forces(s.x, s.v, s.rho, self.dv_transport, G.nbr, G.cnt, s.mass, P.h,
+                                 KERNEL_NAMES[P.kernel], self.p_b, P.rest_density, W.ds, W.g,
+                                 self.dphi, G.per, a, self._a_b)
+            if k and not self.transport_warned:
+                self.transport_warned = True
+                warnings.warn(
+                    f"fluid.transport_velocity: {k} of {s.n} particles have a free "
+                    f"surface's density (at most {C_FREE:g} rho0); the transport velocity "
+                    f"is for confined flows: it leaves them out, but water with a free "
+                    f"surface does not come to rest with it (docs/method.md, \"Transport "
+                    f"velocity\")", RuntimeWarning, stacklevel=2)
 
     def transport_drift(self, dt: float):
         """With a transport velocity: move the particles on by ``dt (v~ - v)`` after the

@@ -31,7 +31,7 @@ surface's particles out. As particle shifting does (``shifting``), ``a_b`` is le
 above it), which keeps a free surface's water in but not at rest (measured 2026-12-25, issue
 33's 0.4 m tank at 20 mm, wcsph's defaults: 1,472 of 6,000 particles escaped by 1.5 s without
 the ramp, none with it, but 180 mm/s rms after 2 s against 29 without the transport velocity);
-``FluidSolver`` warns once when a step with it has such particles (``free_surface_count``).
+``FluidSolver`` warns once when a step with it has such particles (the pass counts them).
 
 Measured 2026-12-25 on the Taylor-Green vortex at Re = 100 (``validate taylor-green``, Wendland
 kernel, a relaxed start): the kinetic energy's decay rate within 1.0% of the exact at 25
@@ -44,7 +44,7 @@ from numba import njit, prange
 
 from .kernels import accurate_dwdr, pair_r, table_lookup
 from .periodic import nearest
-from .shifting import C_BULK, C_FREE
+from .shifting import C_BULK, C_FREE, surface_weight
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -54,8 +54,10 @@ def transport_forces(x, v, rho, dv_t, nbr, cnt, m, h, kind, p_b, rho0, wall_d, w
     ``a`` and writes the background pressure's acceleration ``a_b`` (n, 3) m/s^2, over the full
     lists ``nbr``/``cnt`` (period ``per``, ``periodic``). ``kind``: ``kernels.KERNEL_NAMES``
     (a runtime argument: compiled as a constant, as the force pass's, it measured the same);
-    ``dphi``: the walls' table ``Phi'`` (weight 1; the pass doubles it)."""
+    ``dphi``: the walls' table ``Phi'`` (weight 1; the pass doubles it). Returns how many
+    particles it left out as a free surface's (``rho_i / rho0 <= C_FREE``)."""
     tiny2 = (1e-9 * h) ** 2
+    free = 0
     for i in prange(x.shape[0]):
         ri = rho[i]
         qi = 1.0 / (ri * ri)
@@ -80,8 +82,8 @@ def transport_forces(x, v, rho, dv_t, nbr, cnt, m, h, kind, p_b, rho0, wall_d, w
             ax += si * v[i, 0] + sj * v[j, 0]
             ay += si * v[i, 1] + sj * v[j, 1]
             az += si * v[i, 2] + sj * v[j, 2]
-        c = ri / rho0  # a free surface's particles are not pushed (module doc)
-        w = 0.0 if c <= C_FREE else min((c - C_FREE) / (C_BULK - C_FREE), 1.0)
+        w = surface_weight(ri / rho0, C_FREE, C_BULK)  # a free surface's: not pushed
+        free += 1 if w == 0.0 else 0
         bx *= p_b * w
         by *= p_b * w
         bz *= p_b * w
@@ -98,6 +100,7 @@ def transport_forces(x, v, rho, dv_t, nbr, cnt, m, h, kind, p_b, rho0, wall_d, w
         a[i, 0] += ax
         a[i, 1] += ay
         a[i, 2] += az
+    return free
 
 
 @njit(parallel=True, cache=True, fastmath=True)
@@ -110,13 +113,3 @@ def transport_drift(x, a_b, dt, dv_t):
             dv_t[i, d] = w
             x[i, d] += dt * w
 
-
-@njit(parallel=True, cache=True)
-def free_surface_count(rho, rho0, c_free):
-    """How many particles have ``rho_i / rho0 <= c_free`` (a free surface's, for the
-    transport velocity's warning)."""
-    k = 0
-    for i in prange(rho.shape[0]):
-        if rho[i] <= c_free * rho0:
-            k += 1
-    return k

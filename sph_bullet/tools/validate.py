@@ -357,10 +357,8 @@ def relax_at_rest(sim, duration: float, jitter: float = 0.0, seed: int = 0):
             sim.step(duration - s.t)
             s.v[:] = 0.0
     f.transport_warned = False
-    s.a[:] = 0.0
-    f.a_prev[:] = 0.0
     f.dv_transport[:] = 0.0
-    s.t, s.steps, s.dt_prev = 0.0, 0, 0.0
+    s.t, s.steps, s.dt_prev = 0.0, 0, 0.0  # step 0: the Leapfrog takes a_prev = a afresh
 
 
 def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0, **fluid):
@@ -374,8 +372,7 @@ def taylor_green_decay(preset="wcsph", per_period=50, t_end=1.0, Re=100.0, **flu
     y))``."""
     U, L, rho0 = 1.0, 1.0, 1000.0
     dx = L / per_period
-    keys = dict(TAYLOR_GREEN_FLUID.get(preset, {}))
-    keys.update(fluid)
+    keys = {**TAYLOR_GREEN_FLUID.get(preset, {}), **fluid}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         P = FluidParams.from_preset(preset, spacing=dx, height=L, viscosity_model="morris",
