@@ -6,7 +6,10 @@
 Runs ``scenes/peer_dam_break.toml`` (``peer_dam_break.scene_for``) to ``--at`` seconds, keeps
 that state (``checkpoint.snapshot``), then times ``--steps`` steps from it ``--repeats`` times,
 and every Numba kernel the step calls on its own: each dispatcher of the package's modules is
-wrapped for the run (and put back after), once a first step has compiled (or loaded) them all. Prints, per repeat, the step's wall time and each
+wrapped for the run (and put back after), once a first step has compiled (or loaded) them all
+and an untimed run of the steps from the state has grown the neighbour lists' width to what
+they need (the width is the lists', not the state's: without it the first repeat alone would
+rebuild a list that outgrew its width). Prints, per repeat, the step's wall time and each
 kernel's, in ms a step, with its calls a step; ``--json`` prints them as the last line.
 
 This is how the per-kernel figures of the peer's step in ``docs/performance.md`` were measured
@@ -67,6 +70,8 @@ def measure(preset: str = "dfsph", at: float = 0.35, steps: int = 20, repeats: i
             sim.step(at - sim.state.t)
         sim.step()  # every kernel compiled (or loaded) before the timing
         snap = checkpoint.snapshot(sim)
+        for _ in range(steps):  # the lists' width grown to what the steps need (module doc)
+            sim.step()
         timer = KernelTimes()
         try:
             out = []
