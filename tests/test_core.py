@@ -340,50 +340,6 @@ def test_dfsph_density_solve_makes_its_minimum_then_iterates_while_over_toleranc
         with pytest.raises(ConfigError, match="fluid.min_density_iterations"):
             FluidParams.from_preset("dfsph", min_density_iterations=bad)
 
-
-def test_dfsph_density_solve_is_over_relaxed(monkeypatch):
-    """RELAXATION scales the density solve's stiffness (the divergence solve's not), and it
-    pays where the solve iterates: the interactive scene (16,000 particles, its first 0.2 s,
-    40 steps) takes 3.85 density iterations a step at 1.2 against 4.95 at 1.0 (measured), each
-    step meeting the tolerance either way. Bound: at most 0.9 of the plain iterations."""
-    import sph_bullet.fluid.dfsph as dfsph
-    from sph_bullet.simulation import Simulation
-    from sph_bullet.tools.bench import shaken_scene
-    default = dfsph.RELAXATION
-    assert default > 1.0
-    sim, f, s, P, w, n, vol, kind = _dfsph_tank_after_5_steps()
-    gw = np.zeros(f.grid.nbr.shape)
-    first_pass = dfsph.first_pass(kind, False)
-    z = np.zeros(n)
-    first_pass(s.x, s.v, f.grid.nbr, f.grid.cnt, s.mass, vol, P.h, P.rest_density, w.ds, w.g,
-               f.phi, f.dphi, f.wall_weight, z, 1e-3, OPEN, z.copy(), z.copy(), z.copy(),
-               np.zeros((n, 3)), gw, np.zeros((n, 3)))
-    rho_n = np.full(n, 1.002)  # compressed: every particle's stiffness above zero
-    k = {}
-    for mode, relax in ((True, 1.0), (True, 1.3), (False, 1.0), (False, 1.3)):
-        k[mode, relax] = np.zeros(n)
-        dfsph.dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw, P.h, rho_n, np.ones(n),
-                              w.ds, w.g, w.v, f.dphi, 1e-3, mode, relax, OPEN, k[mode, relax])
-    assert (k[True, 1.0] > 0).all()
-    assert np.allclose(k[True, 1.3], 1.3 * k[True, 1.0], rtol=1e-12, atol=0.0)
-    assert np.array_equal(k[False, 1.3], k[False, 1.0])
-    sim.close()
-
-    def iterations(relax):
-        monkeypatch.setattr(dfsph, "RELAXATION", relax)
-        sim = Simulation.from_scene(shaken_scene(16_000))
-        its, errs = [], []
-        while sim.state.t < 0.2:
-            sim.step()
-            its.append(sim.fluid.pressure.iterations_density)
-            errs.append(sim.fluid.pressure.last_density_error)
-        tol = sim.params.density_tolerance
-        sim.close()
-        assert max(errs) <= tol
-        return np.mean(its)
-
-    plain, relaxed = iterations(1.0), iterations(default)
-    assert relaxed <= 0.9 * plain, (relaxed, plain)
 def test_dfsph_fused_first_pass_equals_the_separate_sums():
     """The first pass, dfsph_begin (density, alpha, the pairs' divergence and the warm start's
     velocity change in one pass) against the separate kernels and the alpha formula, with
@@ -407,9 +363,9 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
     # divergence: with alpha = 1 and dt = 1 the divergence-mode stiffness is max(div, 0)
     ones, k_ref, k_new, k_forces = np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n)
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw, P.h, ones, ones, w.ds, w.g,
-                    w.v, f.dphi, 1.0, False, 1.0, OPEN, k_ref)
+                    w.v, f.dphi, 1.0, False, OPEN, k_ref)
     dfsph_stiffness_from(s.v, div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
-                         1.0, k_new)
+                         k_new)
     scale = np.abs(k_ref).max()
     assert scale > 0
     assert np.abs(k_new - k_ref).max() < 1e-9 * scale
@@ -421,7 +377,7 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
                             np.zeros((n, 3)))
     f.pressure._forces(f)
     dfsph_stiffness_from(s.v, f.div, 1.0, ones, ones, w.ds, w.g, w.v, f.dphi, P.h, 1.0, False,
-                         1.0, k_forces)
+                         k_forces)
     assert np.abs(k_forces - k_ref).max() < 1e-5 * scale
     # the warm start's velocity change is what applying k_warm does to v
     v1 = s.v.copy()
@@ -433,7 +389,7 @@ def test_dfsph_fused_first_pass_equals_the_separate_sums():
                             w.ds, w.g, f.phi, f.dphi, f.wall_weight, k_warm, dt, OPEN, rho, alpha, div, dvw, gw32, gc)
     k32, v32 = np.zeros(n), s.v.copy()
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, gw32, P.h, ones, ones, w.ds, w.g,
-                    w.v, f.dphi, 1.0, False, 1.0, OPEN, k32)
+                    w.v, f.dphi, 1.0, False, OPEN, k32)
     assert np.abs(k32 - k_ref).max() < 1e-5 * scale
     dfsph_apply(s.x, v32, f.grid.nbr, f.grid.cnt, gw32, P.h, k_warm, w.ds, w.g, f.dphi, f.wall_weight, dt, OPEN)
     assert np.abs((v32 - s.v) - dvw).max() < 1e-5 * np.abs(dvw).max()
@@ -604,7 +560,7 @@ def test_dfsph_force_pass_gives_the_volume_weighted_divergence_either_way(fluid)
     ones, k_ref = np.ones(n), np.zeros(n)
     no_walls = np.zeros((0, n)), np.zeros((0, n, 3)), np.zeros((0, n, 3))
     dfsph_stiffness(s.x, s.v, f.grid.nbr, f.grid.cnt, f.pressure.gw_pair, P.h, ones, ones,
-                    *no_walls, f.dphi, 1.0, False, 1.0, OPEN, k_ref)
+                    *no_walls, f.dphi, 1.0, False, OPEN, k_ref)
     pair_div = np.where(k_ref > 0, k_ref, np.nan)  # k = max(div, 0) with alpha = dt = 1
     both = np.isfinite(pair_div)
     assert both.sum() > n // 10

@@ -264,7 +264,7 @@ def test_dfsph_half_passes_equal_the_full_passes_with_walls():
                                       o["div"], o["dv"], gw, o["grad_c"])
         rho_n = o["rho"] / P.rest_density
         o["k"] = np.zeros(n)
-        args = (P.h, rho_n, o["alpha"], w.ds, w.g, w.v, f.dphi, dt, True, 1.0)
+        args = (P.h, rho_n, o["alpha"], w.ds, w.g, w.v, f.dphi, dt, True)
         if half:
             o["err"] = D.dfsph_stiffness_half(s.x, v, hn, hc, ho, rows, gw, *args, acc(1), o["k"])
         else:

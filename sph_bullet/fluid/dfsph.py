@@ -15,8 +15,7 @@ ghost-lattice walls, +21% with them). Assuming only ``k_i`` acts (the method's J
 step), the density change it causes is ``-dt^2 k_i D_i`` with, for ``S = sum_j V grad W_ij``,
 ``G = grad Phi_i``, ``D_i = (S + wk G).(S + G) + sum_j |V grad W_ij|^2``; with ``alpha_i = 1/D_i``:
 
-- density solve:    ``k_i = omega max(rho~*_i - 1, 0) alpha_i / dt^2`` (over-relaxed Jacobi,
-  ``omega`` = RELAXATION),
+- density solve:    ``k_i = max(rho~*_i - 1, 0) alpha_i / dt^2``,
   ``rho~*_i = rho~_i + dt [sum_j V (v_i - v_j).grad W_ij + (v_i - v_wall).grad Phi_i]``,
   iterated until the mean predicted compression is below ``density_tolerance``;
 - divergence solve: ``k_i = max(div_i, 0) alpha_i / dt`` with ``div_i`` the bracket above,
@@ -73,20 +72,6 @@ from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, accurate_dwdr, accurate_w,
 # density iterations (6.0 -> 2.2) at the same step count, 0.5 saves less (4.4).
 WARM_START = 0.8
 
-# RELAXATION: the density solve's stiffness is this multiple of the Jacobi estimate
-# ``err alpha / dt^2`` (over-relaxed Jacobi). The estimate assumes only k_i acts; in a smooth
-# stiffness field (deep water's compression over many layers) the neighbours' k_j cancel most
-# of k_i's push, only its gradient moves the particles, so the plain step undershoots such a
-# field and the solve creeps to its tolerance; past about 1.5 the particle-scale modes, which
-# the plain step gets about right, overshoot instead. The interactive scene (16,000
-# particles, 1 s from t = 0.1 s; docs/performance.md): 5.22 density iterations a step at 1.0,
-# 4.13 at 1.2, 3.65 at 1.3, 3.09 at 1.4 with the divergence solve's 1.10 -> 1.17 / 1.34 / 1.79
-# (the overshoot leaves divergence), 2.44 and 3.08 at 1.6; the step at 1.2 0.91x (10.26 ->
-# 9.31 ms, medians of 12 rounds alternated in one process). The peer dam break and the scene
-# at 4,000 particles sit at their minimum of 2 iterations either way (2.22 -> 2.15, 2.16 ->
-# 2.07): no change in their time (40.2-51.8 -> 35.9-42.4 s per simulated s; 1.02x).
-RELAXATION = 1.2
-
 # MIN_DIVERGENCE_ITERATIONS: the divergence solve makes at least this many iterations, then
 # goes on while the divergence exceeds its tolerance. One, as SPlisHSPlasH. In the peer dam break
 # v_t meets the tolerance at almost every step, and 0 saves the apply pass there (over the same
@@ -124,12 +109,11 @@ PAIR_CACHE = np.float32
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _error_stiffness(div, rho_n, alpha, dt, density_mode, relax):
-    """(error, stiffness) of one particle from its divergence ``div`` (see the module doc);
-    ``relax``: the density solve's relaxation (RELAXATION), which scales its stiffness."""
+def _error_stiffness(div, rho_n, alpha, dt, density_mode):
+    """(error, stiffness) of one particle from its divergence ``div`` (see the module doc)."""
     if density_mode:
         err = max(rho_n + dt * div - 1.0, 0.0)
-        return err, relax * err * alpha / (dt * dt)
+        return err, err * alpha / (dt * dt)
     err = max(div, 0.0)
     return err, err * alpha / dt
 
@@ -242,14 +226,14 @@ def _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_stiffness_from(v, pair_div, vol, rho_n, alpha, wall_d, wall_n, wall_v, dphi, h, dt,
-                         density_mode, relax, k_out):
+                         density_mode, k_out):
     """``dfsph_stiffness`` from a pair sum already made (``vol * pair_div``, the force pass's
     ``div``): adds the walls, writes ``k``; returns the mean error. No pass over the pairs."""
     n = v.shape[0]
     total = 0.0
     for i in prange(n):
         dv = vol * pair_div[i] + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
-        err, kk = _error_stiffness(dv, rho_n[i], alpha[i], dt, density_mode, relax)
+        err, kk = _error_stiffness(dv, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
         total += err
     return total / max(n, 1)
@@ -257,11 +241,11 @@ def dfsph_stiffness_from(v, pair_div, vol, rho_n, alpha, wall_d, wall_n, wall_v,
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wall_v, dphi,
-                    dt, density_mode, relax, per, k_out):
+                    dt, density_mode, per, k_out):
     """Predicted error per particle -> stiffness ``k``; returns the mean error. The pairs'
     ``V W'/r`` from the pair cache of ``dfsph_begin``.
 
-    density_mode: err = rho~ + dt div - 1 (clamped >= 0), k = relax err alpha / dt^2;
+    density_mode: err = rho~ + dt div - 1 (clamped >= 0), k = err alpha / dt^2;
     else:         err = div (clamped >= 0),          k = err alpha / dt.
     """
     n = x.shape[0]
@@ -275,7 +259,7 @@ def dfsph_stiffness(x, v, nbr, cnt, gw_pair, h, rho_n, alpha, wall_d, wall_n, wa
         for k in range(cnt[i]):
             div += _div_pair(xf, vf, gw_pair, xi, vi, i, np.intp(nbr[i, k]), k, per)
         div += _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
-        err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode, relax)
+        err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
         k_out[i] = kk
         total += err
     return total / max(n, 1)
@@ -499,7 +483,7 @@ def first_pass(kind: int, half: bool):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wall_d, wall_n,
-                         wall_v, dphi, dt, density_mode, relax, acc, k_out):
+                         wall_v, dphi, dt, density_mode, acc, k_out):
     """``dfsph_stiffness`` over half lists (``acc`` (n, 1)); returns the mean error."""
     n = x.shape[0]
     xf = x.reshape(-1)
@@ -524,7 +508,7 @@ def dfsph_stiffness_half(x, v, nbr, cnt, one, rows, gw_pair, h, rho_n, alpha, wa
         for i in range(rows[q], rows[q + 1]):
             div = af[i] + _wall_divergence(v, wall_d, wall_n, wall_v, dphi, h, i)
             af[i] = 0.0
-            err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode, relax)
+            err, kk = _error_stiffness(div, rho_n[i], alpha[i], dt, density_mode)
             k_out[i] = kk
             part += err
         total += part
@@ -728,14 +712,13 @@ class DFSPHSolver:
     def _stiffness(self, f, dt, density_mode: bool) -> float:
         """One pass over the pairs: the divergence on the current v, ``k``; the mean error."""
         P, s, G = self.params, f.state, f.grid
-        relax = RELAXATION if density_mode else 1.0
         if G.half:
             return dfsph_stiffness_half(s.x, s.v, G.hnbr, G.hcnt, G.hone, G.rows, self.gw_pair, P.h,
                                         self.rho_n, self.alpha, f.walls.ds, f.walls.g, f.walls.v,
-                                        f.dphi, dt, density_mode, relax, G.scatter(1), self.k)
+                                        f.dphi, dt, density_mode, G.scatter(1), self.k)
         return dfsph_stiffness(s.x, s.v, G.nbr, G.cnt, self.gw_pair, P.h, self.rho_n,
                                self.alpha, f.walls.ds, f.walls.g, f.walls.v, f.dphi, dt,
-                               density_mode, relax, G.per, self.k)
+                               density_mode, G.per, self.k)
 
     def _forces(self, f):
         """Non-pressure accelerations into ``state.a``; the pairs' divergence (times the
@@ -791,7 +774,7 @@ class DFSPHSolver:
                 with t("pressure"):
                     err = dfsph_stiffness_from(s.v, f.div, 1.0, self.rho_n, self.alpha,
                                                f.walls.ds, f.walls.g, f.walls.v, f.dphi, P.h,
-                                               dt, False, 1.0, self.k)
+                                               dt, False, self.k)
                 fresh = True
             else:
                 with t("pressure"):
@@ -843,7 +826,7 @@ class DFSPHSolver:
             normalised(s.rho, P.rest_density, self.rho_n)
         with t("pressure"):
             err = dfsph_stiffness_from(s.v, self.div, 1.0, self.rho_n, self.alpha, f.walls.ds,
-                                       f.walls.g, f.walls.v, f.dphi, P.h, dt, False, 1.0, self.k)
+                                       f.walls.g, f.walls.v, f.dphi, P.h, dt, False, self.k)
         self.iterations_divergence, fresh = self._divergence_solve(f, dt, err)
         if not fresh:
             with t("forces"):
