@@ -240,6 +240,49 @@ def test_plan_never_leaves_a_sliver(preset):
     assert f.plan(3.0 * bound)[0] == pytest.approx(bound)
     assert f.plan(1.5 * bound)[0] == pytest.approx(0.75 * bound)  # split, not bound + 0.5
     assert f.plan(0.3 * bound)[0] == pytest.approx(0.3 * bound)
+    # the rest in the fewest equal steps: 2.2 bounds in three of 0.733, not 1 + 0.6 + 0.6
+    assert f.plan(2.2 * bound)[0] == pytest.approx(2.2 * bound / 3.0)
+    # a hair over one step (round-off of t_end - t) is one step, not two halves
+    assert f.plan(bound * (1.0 + 1e-12))[0] == pytest.approx(bound)
+    assert f.plan(2.0 - (2.0 - bound))[0] == pytest.approx(bound)
+    # farther than EQUAL_STEPS steps off: the bound itself (a long run's steps as they were)
+    from sph_bullet.fluid.solver import EQUAL_STEPS
+    assert f.plan((EQUAL_STEPS + 0.5) * bound)[0] == bound
+    assert f.plan((EQUAL_STEPS - 0.5) * bound)[0] == pytest.approx(bound * (EQUAL_STEPS - 0.5)
+                                                                    / EQUAL_STEPS)
+
+
+def test_the_steps_to_a_frame_are_alike_and_do_not_kick_still_water():
+    """A dfsph still tank (issue 33's, the physical-viscosity recipe) stepped to frames 20 ms
+    apart while its step bound is 5 ms, then to 2 s: within each frame the steps are equal;
+    over the last frame the rms speed does not jump (measured 2026-12-25: 21.5-23.5 mm/s over
+    the last steps; the same run cut its last step in two by round-off of t_end - t, and read
+    31 mm/s after the first half). Bound: the rms at 2 s within 15% of the mean over the
+    frame before it."""
+    import warnings
+
+    from sph_bullet.tools.validate import STILL_FLUID, _tank_sim
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # dfsph's alpha 0: measured here
+        sim = _tank_sim("dfsph", 0.02, (0.4, 0.4), 0.3, 0.4, alpha=0.0,
+                        viscosity_model="laminar", viscosity=1e-3, **STILL_FLUID["dfsph"])
+    sim.settle = 0.5
+    frame, rms = 0.02, []
+    while sim.state.t < 2.0 - 1e-9:
+        end = min(2.0, (round(sim.state.t / frame) + 1) * frame)
+        sizes = []
+        while sim.state.t < end - 1e-12:
+            t0 = sim.state.t
+            sim.step(end - sim.state.t)
+            sizes.append(sim.state.t - t0)
+            if sim.state.t > 2.0 - 2 * frame:
+                rms.append(float(np.sqrt((sim.state.v ** 2).sum(1).mean())))
+        assert max(sizes) - min(sizes) < 1e-9 * frame, sizes
+    assert sim.state.t == pytest.approx(2.0) and sim.escaped == 0
+    sim.close()
+    steps = len(rms) // 2
+    before = np.mean(rms[:steps])
+    assert abs(rms[-1] - before) < 0.15 * before, (rms[-1], before)
 
 
 @pytest.mark.parametrize("cfl", [0.25, 0.4, 0.5])

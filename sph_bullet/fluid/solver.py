@@ -112,11 +112,28 @@ def _dfsph():
     return DFSPHSolver
 
 
+# EQUAL_STEPS: within this many steps of a frame (or the end), the time left is split into
+# equal steps; farther off, the step is the bound itself, so a long run takes the same steps
+# as without a frame (the sweep's floating box drifts 6.7 mm in 2 s as before this rule; a
+# split over the whole run moves every step by up to dt / (time left), and the drift, a
+# chaotic figure that such changes spread over 5.5-16.5 mm, with it: 16.5 mm).
+EQUAL_STEPS = 8
+
+
 def _no_sliver(step: float, remaining: float) -> float:
-    """``step``, or what is left when that is less; between one and two steps left, half of it."""
-    if remaining <= step:
-        return remaining
-    return 0.5 * remaining if remaining < 2.0 * step else step
+    """The step towards ``remaining`` seconds: ``step``, or, within EQUAL_STEPS steps of it,
+    ``remaining`` split into the fewest equal steps of at most ``step``, ``remaining /
+    ceil(remaining / step)`` (a hair over a whole number of steps, float round-off, counts as
+    that number). So the steps up to a frame are alike and none is short (at least 7/8 of the
+    bound where the bound holds still): DFSPH's density solve corrects the error left by the
+    last step with a velocity of about err / dt, so a short step ahead of a frame kicked the
+    water (a still tank at a 0.1% tolerance: 23 -> 31 mm/s rms over a last step of half the
+    size, which round-off in ``remaining`` had cut in two), and a 1e-9 s one put a particle at
+    3e11 m/s."""
+    if not math.isfinite(remaining):
+        return step
+    n = max(1, math.ceil(remaining / step * (1.0 - 1e-9)))
+    return remaining / n if n <= EQUAL_STEPS else step
 
 
 SOLVERS = {"seed": lambda: SeedSolver, "wcsph": lambda: WCSPHSolver, "dfsph": _dfsph}
@@ -502,10 +519,9 @@ class FluidSolver:
 
     def plan(self, remaining: float = math.inf) -> tuple[float, int]:
         """(dt, substeps) for the next step: the fixed dt split to the stable bound, or the
-        adaptive CFL step; never past ``remaining``, and never a sliver: with less than two
-        steps left, the rest is split in two, so the last step is at least half a full one
-        (a 1e-9 s final step made DFSPH's density solve, whose stiffness goes as 1/dt^2, put
-        a particle at 3e11 m/s)."""
+        adaptive CFL step; never past ``remaining``, and never a sliver: within EQUAL_STEPS
+        steps of it the time to ``remaining`` is split into the fewest equal steps of at most
+        the step (``_no_sliver``), so the last step before a frame is as long as the others."""
         P = self.params
         bound = self.max_dt()
         if P.dt > 0:
