@@ -10,7 +10,10 @@ Tolerances:
 - Momentum: what the bodies receive equals what the fluid loses within 1% (it is exact to
   round-off by construction; 1% is the issue's figure).
 - Drift: over 2 s after release a floating box must stay within 5% of its edge (10 mm) of
-  where it was let go (measured 0.3-10 mm for boxes of 4-10 spacings, 1.5 mm for this one).
+  where it was let go (measured 0.3-10 mm for boxes of 4-10 spacings; this one 6.7 mm on
+  2026-12-25, 5.5-7.7 mm when every step is shortened by 1e-9 to 1e-3 of itself: the drift
+  breaks a symmetry, a chaotic figure, and steps changed by up to 1e-4 of themselves at
+  random, as a split of the whole run into equal steps would, spread it to 6.8-16.5 mm).
 """
 import os
 
