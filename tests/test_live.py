@@ -3,6 +3,7 @@ simulates, with the same entities as the recording it writes alongside."""
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import time
@@ -30,8 +31,20 @@ def rerun_server(tmp_path):
         pytest.skip("the rerun executable (installed with rerun-sdk) is not on PATH")
     port = _free_port()
     saved = tmp_path / "received.rrd"
+    # its own process group: ``rerun`` on PATH is a Python wrapper that starts the viewer's
+    # binary as a child, which outlived the wrapper's termination (a server left running per
+    # test run)
     proc = subprocess.Popen([exe, "--port", str(port), "--save", str(saved)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+
+    def stop():
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        proc.wait(timeout=10)
+
     deadline = time.monotonic() + 30
     while True:
         try:
@@ -39,12 +52,23 @@ def rerun_server(tmp_path):
             break
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
-                proc.kill()
+                stop()
                 pytest.skip("the Rerun server did not start")
             time.sleep(0.2)
     yield f"rerun+http://127.0.0.1:{port}/proxy", saved
-    proc.terminate()
-    proc.wait(timeout=10)
+    stop()
+    deadline = time.monotonic() + 10
+    while _listening(port) and time.monotonic() < deadline:  # the binary too, not the wrapper
+        time.sleep(0.1)
+    assert not _listening(port), f"the Rerun server on port {port} outlived the test"
+
+
+def _listening(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+        return True
+    except OSError:
+        return False
 
 
 def test_a_live_run_delivers_its_frames_to_the_viewer(rerun_server, tmp_path, capsys):
