@@ -104,7 +104,7 @@ BAD = {
     "unknown preset": (('preset = "wcsph"', 'preset = "wcsp"'), "did you mean 'wcsph'"),
     "not toml": (("[domain]", "[domain"), "not valid TOML"),
     "flag not a boolean": (("spacing = 0.05", "spacing = 0.05\nwarm_start = 3"),
-                           "fluid.warm_start: must be true or false"),
+                           "fluid.warm_start: must be true, false or a share"),
     "divergence tolerance out of range": (("spacing = 0.05",
                                            "spacing = 0.05\ndivergence_tolerance = 0.5"),
                                           "fluid.divergence_tolerance"),

@@ -6,6 +6,7 @@ import functools
 import numpy as np
 import pytest
 
+from sph_bullet.fluid.params import ConfigError, FluidParams
 from sph_bullet.tools.validate import dam_break, hydrostatic, mass, read_csv, spheric2
 
 # each preset's hydrostatic and 12 mm dam-break case run once per process (the tolerance tests
@@ -59,13 +60,17 @@ def test_seed_dam_break_stays_stable():
 
 
 def test_dfsph_warm_start_saves_density_iterations():
-    """The warm start (Bender & Koschier 2017) begins the density solve from the last step's
-    pressure: in water settling in a tank it needs fewer iterations than a cold start."""
+    """The warm start (Bender & Koschier 2017) begins the density solve from a share of the
+    last step's pressure: in water settling in a tank it needs fewer iterations than a cold
+    start, and a share of 0.5 (``warm_start = 0.5``) fewer than none but more than the
+    default's 0.8 (``warm_start = true``)."""
     import numpy as np
 
+    from sph_bullet.fluid.dfsph import WARM_START, warm_share
     from sph_bullet.tools.validate import _tank_sim
+    assert (warm_share(True), warm_share(False), warm_share(0.5)) == (WARM_START, 0.0, 0.5)
     its = {}
-    for warm in (False, True):
+    for warm in (False, 0.5, True):
         sim = _tank_sim("dfsph", 0.0125, (0.25, 0.25), 0.1, 0.25, warm_start=warm)
         counts = []
         while sim.state.t < 0.3:
@@ -75,6 +80,10 @@ def test_dfsph_warm_start_saves_density_iterations():
         assert sim.escaped == 0 and np.isfinite(sim.state.v).all()
         sim.close()
     assert its[True] < 0.8 * its[False], its
+    assert its[True] < its[0.5] < its[False], its
+    for bad in (1.5, -0.1, float("nan"), "yes"):
+        with pytest.raises(ConfigError, match="fluid.warm_start: must be true, false or a share"):
+            FluidParams.from_preset("dfsph", warm_start=bad)
 
 
 @pytest.mark.parametrize("preset,tol_p,tol_front", [

@@ -28,7 +28,8 @@ One step: density and alpha at x_t, divergence solve on v_t, non-pressure accele
 density solve on v*, ``x += dt v*`` (symplectic Euler, so ``fluid.integrator`` is ignored).
 
 Warm start (``fluid.warm_start``, Bender & Koschier 2017 sec. 4.2): the density solve first
-applies the previous step's stiffness, so in slowly changing flow it starts near the answer.
+applies a share of the previous step's stiffness (WARM_START, or the key's own share), so in
+slowly changing flow it starts near the answer.
 
 Fused passes (positions are fixed until the drift, so every pair sum of a step shares them):
 ``dfsph_begin`` gives density, alpha, the divergence on v_t and the warm start's velocity
@@ -71,6 +72,15 @@ from .kernels import (KERNEL_CUBIC, KERNEL_NAMES, accurate_dwdr, accurate_w,
 # break at 0.04 m, 1.0 overshoots (jets at 14 m/s against 8, 1.5x the steps), 0.8 halves the
 # density iterations (6.0 -> 2.2) at the same step count, 0.5 saves less (4.4).
 WARM_START = 0.8
+
+
+def warm_share(warm_start) -> float:
+    """The share of the last step's stiffness the density solve starts from, for
+    ``fluid.warm_start``: true WARM_START, false 0, a number that number."""
+    if isinstance(warm_start, bool):
+        return WARM_START if warm_start else 0.0
+    return float(warm_start)
+
 
 # MIN_DIVERGENCE_ITERATIONS: the divergence solve makes at least this many iterations, then
 # goes on while the divergence exceeds its tolerance. One, as SPlisHSPlasH. In the peer dam break
@@ -809,7 +819,7 @@ class DFSPHSolver:
         warm = self.k_warm  # in place, no allocation in the step
         # last step's density-solve stiffness, from the state's p and rho (reordered and
         # checkpointed with the particles): k = p rho0 / rho^2, the inverse of the output
-        warm_stiffness(s.rho, s.p, WARM_START if P.warm_start and s.steps > 0 else 0.0,
+        warm_stiffness(s.rho, s.p, warm_share(P.warm_start) if s.steps > 0 else 0.0,
                        P.rest_density, warm, self.k_acc)
         with t("density"):
             G = f.grid

@@ -179,10 +179,15 @@ class FluidParams:
     min_density_iterations DFSPH: the density solve makes at least this many iterations, then
                        goes on while the mean compression is over ``density_tolerance``; 2 as
                        Bender & Koschier 2015 and SPlisHSPlasH, 0-``max_iterations`` allowed
-    warm_start         DFSPH: the density solve starts from the last step's pressure (dfsph: on;
-                       measured 2026-12-13: hydrostatic bottom pressure -0.75% against -1.5%
-                       cold, dam-break front 0.044 against 0.039, water at rest 5-7 mm/s rms;
-                       before the ghost-lattice walls it biased the bottom pressure by +9%)
+    warm_start         DFSPH: the density solve starts from a share of the last step's
+                       pressure: true (dfsph's default) for ``dfsph.WARM_START`` (0.8), false
+                       for none, or the share itself, a number in [0, 1] (measured 2026-12-13:
+                       hydrostatic bottom pressure -0.75% against -1.5% cold, dam-break front
+                       0.044 against 0.039, water at rest 5-7 mm/s rms; before the
+                       ghost-lattice walls it biased the bottom pressure by +9%). 0.5 in the
+                       form for physical viscosity (``shifting`` below): 2026-12-25, issue 33's
+                       still tank 21.9 mm/s rms at 2 s and 14.5 density iterations a step,
+                       against 21.5 and 24.5 without and 26.9 and 6.2 at 0.8
     contact_distance   contacts hold particle centres this many radii r from colliders whose
                        walls are volume-mapped (primitives, cached mode), in [0.1, 1]; meshes
                        and direct mode keep r (``ColliderSet.contact_distance``). 1 for seed (its
@@ -230,12 +235,12 @@ class FluidParams:
                        times it (U the fastest particle), which relaxes the disorder that
                        DFSPH's solves otherwise feed into the motion of water without
                        artificial viscosity. 0 (default): off; in [0, 10]. The choice for
-                       physical viscosity with dfsph (with ``warm_start = false``): measured
+                       physical viscosity with dfsph (with ``warm_start = 0.5``): measured
                        2026-12-25, issue 33's tank (0.4 m, 20 mm, settle 0.5 s, alpha 0,
-                       laminar, ``wall_alpha`` 0.5): rms 22 mm/s after 2 s with A = 2,
-                       against 68 without (112 at half the step); 28 with the warm start, which
-                       saves density iterations (6 a step against 24; docs/method.md,
-                       "Particle shifting")
+                       laminar, ``wall_alpha`` 0.5, no warm start): rms 22 mm/s after 2 s with
+                       A = 2, against 68 without (112 at half the step); the warm start's
+                       share 0.5 keeps it (21.9) at 14.5 density iterations a step against 24.5
+                       (docs/method.md, "Particle shifting")
     transport_velocity wcsph's transport-velocity formulation (``fluid/transport.py``; Adami,
                        Hu & Adams 2013): the particles move with ``v + dt/2 a_b``, ``a_b`` the
                        pressure gradient of a background pressure ``p_b = transport_velocity
@@ -294,7 +299,7 @@ class FluidParams:
     divergence_tolerance: float = None
     max_iterations: int = None
     min_density_iterations: int = None
-    warm_start: bool = None
+    warm_start: bool | float = None
     clamp_negative_pressure: bool = None
     density: str = None
     density_diffusion: float = None
@@ -345,9 +350,13 @@ class FluidParams:
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
                     and v >= 0):
                 bad(key, f"must be a non-negative number, got {v!r}")
-        for key in ("warm_start", "clamp_negative_pressure"):
-            if not isinstance(getattr(self, key), bool):
-                bad(key, f"must be true or false, got {getattr(self, key)!r}")
+        if not isinstance(self.clamp_negative_pressure, bool):
+            bad("clamp_negative_pressure", f"must be true or false, got "
+                f"{self.clamp_negative_pressure!r}")
+        w = self.warm_start
+        if not (isinstance(w, bool) or (isinstance(w, (int, float)) and math.isfinite(w)
+                                        and 0.0 <= w <= 1.0)):
+            bad("warm_start", f"must be true, false or a share in [0, 1], got {w!r}")
         if not 0.0 <= self.xsph <= 1.0:
             bad("xsph", f"epsilon must lie in [0, 1], got {self.xsph!r}")
         if self.kernel not in KERNELS:
@@ -447,7 +456,7 @@ class FluidParams:
                           f"speed {grows} after 0.6 s in a tank at alpha 0); keep the artificial "
                           f"model with alpha >= {MIN_ALPHA} (FluidParams.alpha)"
                           + (", or set density = 'continuity'" if self.preset == "wcsph" else
-                             ", or set shifting = 2, warm_start = false and wall_alpha = 0.5"
+                             ", or set shifting = 2, warm_start = 0.5 and wall_alpha = 0.5"
                              if self.preset == "dfsph" else ""),
                           RuntimeWarning,
                           stacklevel=3)

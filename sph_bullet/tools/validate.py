@@ -67,7 +67,7 @@ TOL_STILL = {"wcsph": 0.03, "dfsph": 0.03}
 # particle shifting and no warm start (measured 2026-12-25: 22 mm/s; 68 without the shifting,
 # 28 with it and the warm start, which feeds the noise more the smaller the step: 39 at half)
 STILL_FLUID = {"wcsph": {"density": "continuity"},
-               "dfsph": {"wall_alpha": 0.5, "shifting": 2.0, "warm_start": False}}
+               "dfsph": {"wall_alpha": 0.5, "shifting": 2.0, "warm_start": 0.5}}
 
 
 def read_csv(name):
