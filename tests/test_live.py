@@ -36,7 +36,7 @@ def rerun_server(tmp_path):
     # test run)
     proc = subprocess.Popen([exe, "--port", str(port), "--save", str(saved)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            preexec_fn=os.setpgrp)
 
     def stop():
         try:
