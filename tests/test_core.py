@@ -259,14 +259,8 @@ def test_the_steps_to_a_frame_are_alike_and_do_not_kick_still_water():
     the last steps; the same run cut its last step in two by round-off of t_end - t, and read
     31 mm/s after the first half). Bound: the rms at 2 s within 15% of the mean over the
     frame before it."""
-    import warnings
-
-    from sph_bullet.tools.validate import STILL_FLUID, _tank_sim
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # dfsph's alpha 0: measured here
-        sim = _tank_sim("dfsph", 0.02, (0.4, 0.4), 0.3, 0.4, alpha=0.0,
-                        viscosity_model="laminar", viscosity=1e-3, **STILL_FLUID["dfsph"])
-    sim.settle = 0.5
+    from sph_bullet.tools.validate import still_tank
+    sim = still_tank("dfsph")
     frame, rms = 0.02, []
     while sim.state.t < 2.0 - 1e-9:
         end = min(2.0, (round(sim.state.t / frame) + 1) * frame)

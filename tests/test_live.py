@@ -46,15 +46,11 @@ def rerun_server(tmp_path):
         proc.wait(timeout=10)
 
     deadline = time.monotonic() + 30
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-            break
-        except OSError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                stop()
-                pytest.skip("the Rerun server did not start")
-            time.sleep(0.2)
+    while not _listening(port):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            stop()
+            pytest.skip("the Rerun server did not start")
+        time.sleep(0.2)
     yield f"rerun+http://127.0.0.1:{port}/proxy", saved
     stop()
     deadline = time.monotonic() + 10

@@ -64,8 +64,10 @@ TOL_TAYLOR_GREEN = 0.05
 TOL_STILL = {"wcsph": 0.03, "dfsph": 0.03}
 # the fluid of that case: alpha 0, laminar 1 mPa s; wcsph's density by the continuity (its
 # walls' artificial viscosity derived, 0.5); dfsph's summed, with the same walls' viscosity,
-# particle shifting and no warm start (measured 2026-12-25: 22 mm/s; 68 without the shifting,
-# 28 with it and the warm start, which feeds the noise more the smaller the step: 39 at half)
+# particle shifting and the warm start's share of 0.5 (measured 2026-12-25 at 9d572eb, rms at
+# 2 s: 21.9 mm/s at 14.5 density iterations a step; no warm start 21.5 at 24.5, the default
+# share 0.8 26.9, which feeds the noise more the smaller the step: 43.6 at half; 68 without
+# the shifting)
 STILL_FLUID = {"wcsph": {"density": "continuity"},
                "dfsph": {"wall_alpha": 0.5, "shifting": 2.0, "warm_start": 0.5}}
 
@@ -142,17 +144,24 @@ def hydrostatic(preset="wcsph", spacing=0.0125, depth=0.15, settle=1.0, ramp=0.4
             "passed": bool(passed), "profile": (H - s.x[inner, 2], s.p[inner])}
 
 
+def still_tank(preset="wcsph", spacing=0.02):
+    """Issue 33's tank of water at rest (``still_water``'s simulation, at t = 0): 0.4 m square,
+    0.3 m deep, gravity ramped in over 0.5 s, alpha 0, laminar 1 mPa s, ``STILL_FLUID``."""
+    with warnings.catch_warnings():  # dfsph warns of its alpha 0: this case measures it
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sim = _tank_sim(preset, spacing, (0.4, 0.4), 0.3, 0.4, alpha=0.0,
+                        viscosity_model="laminar", viscosity=1e-3, **STILL_FLUID[preset])
+    sim.settle = 0.5
+    return sim
+
+
 def still_water(preset="wcsph", spacing=0.02, duration=2.0):
     """Issue 33's tank: 0.4 m square, water 0.3 m deep (6,000 particles at 20 mm), gravity
     ramped in over 0.5 s, alpha 0 and laminar viscosity (1 mPa s) only, the default
     (hydrostatic mirrored) walls (``STILL_FLUID``): the rms speed after ``duration``, which
     water at rest keeps small, and the particles escaped (none)."""
     t0 = time.perf_counter()
-    with warnings.catch_warnings():  # dfsph warns of its alpha 0: this case measures it
-        warnings.simplefilter("ignore", RuntimeWarning)
-        sim = _tank_sim(preset, spacing, (0.4, 0.4), 0.3, 0.4, alpha=0.0,
-                        viscosity_model="laminar", viscosity=1e-3, **STILL_FLUID[preset])
-    sim.settle = 0.5
+    sim = still_tank(preset, spacing)
     T, V = [], []
     while sim.state.t < duration - 1e-9:
         sim.step(duration - sim.state.t)
