@@ -146,8 +146,8 @@ def test_spheric2_probe_heights_against_marin():
     """SPHERIC test 2 at the scene's 25 mm (43,120 particles, dfsph, 0-4 s, about 100 s on 2
     cores): the mean of the four probes' RMS height errors within 4 cm and none above 6 cm,
     nothing escaped (measured 2026-12-25 with the walls' friction: mean 3.37 cm; H1 5.0, H2
-    2.2, H3 3.1, H4 3.2 cm; 3.58 cm without it; the aim, 2-2.5 cm, is not reached yet:
-    docs/validation.md)."""
+    2.2, H3 3.1, H4 3.2 cm; 3.53 cm at 9d572eb, runs spreading about 0.15 cm; 3.58 cm without
+    it; the aim, 2-2.5 cm, is not reached yet: docs/validation.md)."""
     r = spheric2("dfsph")
     assert r["particles"] == 43120 and r["escaped"] == 0
     assert r["value"] <= 0.040 and max(r["rms"].values()) <= 0.06, r["rms"]
